@@ -1,0 +1,5 @@
+import sys
+
+from cosam.cli import main
+
+sys.exit(main())

@@ -1,0 +1,180 @@
+"""Rigid-body motion in the conventions of docs/conventions.md (MLS Ch. 2).
+
+Poses are 4×4 homogeneous matrices g = [[R, p], [0, 1]]; twists are ξ = (v, ω);
+wrenches are F = (f, τ).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_EPS = 1e-12
+
+
+def _vector(x, n: int, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite vector of length {n}, got shape {a.shape}")
+    return a
+
+
+def check_pose(g, name: str = "g") -> np.ndarray:
+    """Return g as a float 4×4 array after checking it is a homogeneous rigid transform."""
+    a = np.asarray(g, dtype=float)
+    if a.shape != (4, 4) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite 4x4 homogeneous matrix, got shape {a.shape}")
+    R = a[:3, :3]
+    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0.0:
+        raise ValueError(f"{name} must have a rotation (orthonormal, det +1) in its upper-left block")
+    if not np.allclose(a[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ValueError(f"{name} must have last row (0, 0, 0, 1)")
+    return a
+
+
+def hat(w) -> np.ndarray:
+    """ŵ, the skew matrix with ŵ x = w × x (MLS eq. 2.4)."""
+    w = _vector(w, 3, "w")
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def vee(W) -> np.ndarray:
+    """Inverse of :func:`hat`: the vector of a skew 3×3 matrix."""
+    W = np.asarray(W, dtype=float)
+    if W.shape != (3, 3):
+        raise ValueError(f"W must be 3x3, got shape {W.shape}")
+    return np.array([W[2, 1], W[0, 2], W[1, 0]])
+
+
+def twist_hat(xi) -> np.ndarray:
+    """ξ̂ ∈ se(3) for ξ = (v, ω) (MLS eq. 2.30)."""
+    xi = _vector(xi, 6, "xi")
+    X = np.zeros((4, 4))
+    X[:3, :3] = hat(xi[3:])
+    X[:3, 3] = xi[:3]
+    return X
+
+
+def twist_vee(X) -> np.ndarray:
+    """Inverse of :func:`twist_hat`."""
+    X = np.asarray(X, dtype=float)
+    if X.shape != (4, 4):
+        raise ValueError(f"X must be 4x4, got shape {X.shape}")
+    return np.concatenate([X[:3, 3], vee(X[:3, :3])])
+
+
+def pose(R=None, p=None) -> np.ndarray:
+    """The homogeneous matrix of (R, p); missing parts default to identity / zero."""
+    g = np.eye(4)
+    if R is not None:
+        R = np.asarray(R, dtype=float)
+        if R.shape != (3, 3):
+            raise ValueError(f"R must be 3x3, got shape {R.shape}")
+        g[:3, :3] = R
+    if p is not None:
+        g[:3, 3] = _vector(p, 3, "p")
+    return g
+
+
+def inverse(g) -> np.ndarray:
+    """g⁻¹ = (Rᵀ, −Rᵀp) (MLS eq. 2.23)."""
+    g = np.asarray(g, dtype=float)
+    R, p = g[:3, :3], g[:3, 3]
+    return pose(R.T, -R.T @ p)
+
+
+def exp_so3(w) -> np.ndarray:
+    """Rodrigues' formula e^{ŵ} for the rotation vector w (MLS eq. 2.14)."""
+    w = _vector(w, 3, "w")
+    theta = np.linalg.norm(w)
+    W = hat(w)
+    if theta < 1e-8:
+        # Taylor expansion: avoids 0/0 and keeps second-order accuracy.
+        return np.eye(3) + W + 0.5 * W @ W
+    return np.eye(3) + np.sin(theta) / theta * W + (1.0 - np.cos(theta)) / theta**2 * W @ W
+
+
+def log_so3(R) -> np.ndarray:
+    """Rotation vector w with e^{ŵ} = R, |w| ≤ π (MLS Prop. 2.5)."""
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3):
+        raise ValueError(f"R must be 3x3, got shape {R.shape}")
+    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    theta = np.arccos(c)
+    if theta < 1e-8:
+        return vee(R - R.T) / 2.0
+    if np.pi - theta < 1e-6:
+        # Near π the skew part vanishes; take the axis from R + I = 2 w wᵀ.
+        B = (R + np.eye(3)) / 2.0
+        k = int(np.argmax(np.diag(B)))
+        axis = B[:, k] / np.sqrt(B[k, k])
+        # Fix the sign of the axis with the (small) skew part.
+        s = vee(R - R.T)
+        if axis @ s < 0.0:
+            axis = -axis
+        return theta * axis
+    return theta / (2.0 * np.sin(theta)) * vee(R - R.T)
+
+
+def _left_jacobian_so3(w: np.ndarray) -> np.ndarray:
+    """A(w) with p = A(w) v in e^{ξ̂} (MLS eq. 2.36, ω not unit)."""
+    theta = np.linalg.norm(w)
+    W = hat(w)
+    if theta < 1e-8:
+        return np.eye(3) + 0.5 * W + W @ W / 6.0
+    return (np.eye(3) + (1.0 - np.cos(theta)) / theta**2 * W
+            + (theta - np.sin(theta)) / theta**3 * W @ W)
+
+
+def exp_se3(xi) -> np.ndarray:
+    """e^{ξ̂} for the twist ξ = (v, ω) (MLS eq. 2.36)."""
+    xi = _vector(xi, 6, "xi")
+    v, w = xi[:3], xi[3:]
+    return pose(exp_so3(w), _left_jacobian_so3(w) @ v)
+
+
+def log_se3(g) -> np.ndarray:
+    """Twist ξ with e^{ξ̂} = g, rotation angle ≤ π (MLS Prop. 2.9)."""
+    g = np.asarray(g, dtype=float)
+    if g.shape != (4, 4):
+        raise ValueError(f"g must be 4x4, got shape {g.shape}")
+    w = log_so3(g[:3, :3])
+    v = np.linalg.solve(_left_jacobian_so3(w), g[:3, 3])
+    return np.concatenate([v, w])
+
+
+def adjoint(g) -> np.ndarray:
+    """Ad_g = [[R, p̂R], [0, R]], mapping twists (MLS eq. 2.58)."""
+    g = np.asarray(g, dtype=float)
+    R, p = g[:3, :3], g[:3, 3]
+    A = np.zeros((6, 6))
+    A[:3, :3] = R
+    A[:3, 3:] = hat(p) @ R
+    A[3:, 3:] = R
+    return A
+
+
+def wrench_transform(g_ba) -> np.ndarray:
+    """Ad_{g_ba}ᵀ: maps a wrench written in frame b to frame a (MLS eq. 2.66)."""
+    return adjoint(g_ba).T
+
+
+def body_velocity(g, g_dot) -> np.ndarray:
+    """V^b = (g⁻¹ ġ)^∨ (MLS eq. 2.49)."""
+    return twist_vee(inverse(g) @ np.asarray(g_dot, dtype=float))
+
+
+def spatial_velocity(g, g_dot) -> np.ndarray:
+    """V^s = (ġ g⁻¹)^∨ (MLS eq. 2.51)."""
+    return twist_vee(np.asarray(g_dot, dtype=float) @ inverse(g))
+
+
+def body_to_spatial(g, V_body) -> np.ndarray:
+    """V^s = Ad_g V^b (MLS eq. 2.56)."""
+    return adjoint(g) @ _vector(V_body, 6, "V_body")
+
+
+def relative_body_velocity(g_ab, V_a, V_b) -> np.ndarray:
+    """Body velocity of b relative to a, V^b_{ab}, from the body velocities V_a = V^b_{pa}
+    and V_b = V^b_{pb} of both frames relative to a common frame p:
+    g_ab = g_pa⁻¹ g_pb ⇒ V^b_{ab} = V_b − Ad_{g_ab⁻¹} V_a (MLS Prop. 2.15)."""
+    return _vector(V_b, 6, "V_b") - adjoint(inverse(g_ab)) @ _vector(V_a, 6, "V_a")

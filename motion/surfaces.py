@@ -1,0 +1,222 @@
+"""Object and fingertip surfaces with charts c(u, v) and their Gauss frames (MLS §5.2).
+
+Each surface supplies its chart and the chart's first and second partial derivatives;
+the Gauss frame, metric M, curvature K and torsion T follow from those by the general
+formulas below.  For an orthogonal chart (c_u ⟂ c_v: sphere, plane, cylinder, and the
+ellipsoid of revolution) they are exactly MLS's M = diag(|c_u|, |c_v|),
+K = [x y]ᵀ[z_u/|c_u|, z_v/|c_v|], T = yᵀ[x_u/|c_u|, x_v/|c_v|].  For the chart of a
+three-axis ellipsoid, which is not orthogonal, y is the unit tangent orthogonal to x and
+M is the upper-triangular matrix with ċ = [x y] M α̇; every relation of
+motion.contact_kinematics holds unchanged with that M (docs/motion.md).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+
+def _alpha(alpha) -> np.ndarray:
+    a = np.asarray(alpha, dtype=float)
+    if a.shape != (2,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"alpha must be a finite (u, v) pair, got shape {a.shape}")
+    return a
+
+
+def _positive(x, name: str) -> float:
+    x = float(x)
+    if not np.isfinite(x) or x <= 0.0:
+        raise ValueError(f"{name} must be a positive finite number, got {x}")
+    return x
+
+
+def _unit(n, name: str = "normal") -> np.ndarray:
+    n = np.asarray(n, dtype=float)
+    if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-12:
+        raise ValueError(f"{name} must be a nonzero finite 3-vector")
+    return n / np.linalg.norm(n)
+
+
+class Surface(ABC):
+    """A smooth surface with chart α = (u, v) ↦ c(α) and outward normal z = x × y."""
+
+    @abstractmethod
+    def derivatives(self, alpha) -> tuple[np.ndarray, ...]:
+        """(c, c_u, c_v, c_uu, c_uv, c_vv) at α, each a 3-vector."""
+
+    @abstractmethod
+    def locate(self, point=None, normal=None) -> np.ndarray:
+        """Chart coordinates α of a surface point, from the point and/or the outward unit
+        normal there (the inverse Gauss map where the normal determines the point)."""
+
+    def point(self, alpha) -> np.ndarray:
+        """c(α)."""
+        return self.derivatives(_alpha(alpha))[0]
+
+    def jacobian(self, alpha) -> np.ndarray:
+        """∂c/∂α = [c_u c_v] ∈ R^{3×2}."""
+        _, cu, cv, *_ = self.derivatives(_alpha(alpha))
+        return np.column_stack([cu, cv])
+
+    def gauss_frame(self, alpha) -> np.ndarray:
+        """R = [x y z] of the Gauss frame: x = c_u/|c_u|, y the unit tangent ⟂ x on the side
+        of c_v (= c_v/|c_v| for orthogonal charts), z = x × y the outward normal."""
+        _, cu, cv, *_ = self.derivatives(_alpha(alpha))
+        x = cu / np.linalg.norm(cu)
+        y = cv - x * (x @ cv)
+        ny = np.linalg.norm(y)
+        if ny < 1e-12:
+            raise ValueError(f"the chart is singular at alpha={alpha}")
+        y = y / ny
+        return np.column_stack([x, y, np.cross(x, y)])
+
+    def frame(self, alpha) -> np.ndarray:
+        """g_{o l_o} (or g_{f l_f}): the Gauss frame as a 4×4 pose in the surface's frame."""
+        g = np.eye(4)
+        g[:3, :3] = self.gauss_frame(alpha)
+        g[:3, 3] = self.point(alpha)
+        return g
+
+    def normal(self, alpha) -> np.ndarray:
+        """Outward unit normal z(α)."""
+        return self.gauss_frame(alpha)[:, 2]
+
+    def metric(self, alpha) -> np.ndarray:
+        """M with ċ = [x y] M α̇ (MLS eq. 5.13; diag(|c_u|, |c_v|) for orthogonal charts)."""
+        E = self.gauss_frame(alpha)[:, :2]
+        return E.T @ self.jacobian(alpha)
+
+    def curvature(self, alpha) -> np.ndarray:
+        """K = [x y]ᵀ ∂z/∂α M⁻¹ = −M⁻ᵀ II M⁻¹ with II_jk = z·c_jk (MLS eq. 5.14);
+        positive definite for a convex surface with outward normal."""
+        alpha = _alpha(alpha)
+        _, _, _, cuu, cuv, cvv = self.derivatives(alpha)
+        z = self.normal(alpha)
+        II = np.array([[z @ cuu, z @ cuv], [z @ cuv, z @ cvv]])
+        Minv = np.linalg.inv(self.metric(alpha))
+        return -Minv.T @ II @ Minv
+
+    def torsion(self, alpha) -> np.ndarray:
+        """T = yᵀ ∂x/∂α M⁻¹ (1×2, returned as a 2-vector; MLS eq. 5.15); since
+        x = c_u/|c_u|, yᵀx_u = y·c_uu/|c_u| and yᵀx_v = y·c_uv/|c_u|."""
+        alpha = _alpha(alpha)
+        _, cu, _, cuu, cuv, _ = self.derivatives(alpha)
+        y = self.gauss_frame(alpha)[:, 1]
+        row = np.array([y @ cuu, y @ cuv]) / np.linalg.norm(cu)
+        return row @ np.linalg.inv(self.metric(alpha))
+
+
+class Sphere(Surface):
+    """Sphere of radius ρ about the frame origin: c = ρ(cos u cos v, −cos u sin v, sin u),
+    |u| < π/2 (the chart of the notes §2 and of the issue's contacts_final_deg)."""
+
+    def __init__(self, radius: float):
+        self.radius = _positive(radius, "radius")
+
+    def derivatives(self, alpha):
+        u, v = _alpha(alpha)
+        r = self.radius
+        cu, su, cv, sv = np.cos(u), np.sin(u), np.cos(v), np.sin(v)
+        return (r * np.array([cu * cv, -cu * sv, su]),
+                r * np.array([-su * cv, su * sv, cu]),
+                r * np.array([-cu * sv, -cu * cv, 0.0]),
+                r * np.array([-cu * cv, cu * sv, -su]),
+                r * np.array([su * sv, su * cv, 0.0]),
+                r * np.array([-cu * cv, cu * sv, 0.0]))
+
+    def locate(self, point=None, normal=None):
+        """u = asin n_z, v = atan2(−n_y, n_x), n the normal (or point/ρ)."""
+        if normal is None:
+            if point is None:
+                raise ValueError("point or normal is required")
+            normal = point
+        n = _unit(normal)
+        return np.array([np.arcsin(np.clip(n[2], -1.0, 1.0)), np.arctan2(-n[1], n[0])])
+
+    def __repr__(self):
+        return f"Sphere(radius={self.radius!r})"
+
+
+class Ellipsoid(Surface):
+    """Ellipsoid x²/a² + y²/b² + z²/c² = 1 with c = (a cos u cos v, −b cos u sin v, c sin u);
+    the sphere chart for a = b = c, orthogonal when a = b."""
+
+    def __init__(self, a: float, b: float, c: float):
+        self.axes = np.array([_positive(a, "a"), _positive(b, "b"), _positive(c, "c")])
+
+    def derivatives(self, alpha):
+        u, v = _alpha(alpha)
+        D = self.axes
+        cu, su, cv, sv = np.cos(u), np.sin(u), np.cos(v), np.sin(v)
+        return (D * np.array([cu * cv, -cu * sv, su]),
+                D * np.array([-su * cv, su * sv, cu]),
+                D * np.array([-cu * sv, -cu * cv, 0.0]),
+                D * np.array([-cu * cv, cu * sv, -su]),
+                D * np.array([su * sv, su * cv, 0.0]),
+                D * np.array([-cu * cv, cu * sv, 0.0]))
+
+    def locate(self, point=None, normal=None):
+        """From the normal: the point with that normal is D²n/√(nᵀD²n), D = diag(a, b, c);
+        then sin u = z/c, v = atan2(−y/b, x/a)."""
+        if normal is not None:
+            n = _unit(normal)
+            d2n = self.axes**2 * n
+            point = d2n / np.sqrt(n @ d2n)
+        elif point is None:
+            raise ValueError("point or normal is required")
+        s = np.asarray(point, dtype=float) / self.axes
+        return np.array([np.arcsin(np.clip(s[2], -1.0, 1.0)), np.arctan2(-s[1], s[0])])
+
+    def __repr__(self):
+        a, b, c = self.axes
+        return f"Ellipsoid(a={a!r}, b={b!r}, c={c!r})"
+
+
+class Plane(Surface):
+    """The plane z = 0 with c = (u, v, 0) and outward normal +z: K = 0, T = 0.  As a
+    fingertip it is a flat (disk) fingertip whose frame F has z along its face normal."""
+
+    def derivatives(self, alpha):
+        u, v = _alpha(alpha)
+        z = np.zeros(3)
+        return np.array([u, v, 0.0]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), z, z, z
+
+    def locate(self, point=None, normal=None):
+        """α = (x, y) of the point."""
+        if point is None:
+            raise ValueError("point is required to locate a contact on a plane")
+        p = np.asarray(point, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError("point must be a finite 3-vector")
+        return p[:2].copy()
+
+    def __repr__(self):
+        return "Plane()"
+
+
+class Cylinder(Surface):
+    """Circular cylinder of radius r about the z axis: c = (r cos u, r sin u, v);
+    K = diag(1/r, 0), T = 0."""
+
+    def __init__(self, radius: float):
+        self.radius = _positive(radius, "radius")
+
+    def derivatives(self, alpha):
+        u, v = _alpha(alpha)
+        r = self.radius
+        c, s = np.cos(u), np.sin(u)
+        z = np.zeros(3)
+        return (np.array([r * c, r * s, v]), np.array([-r * s, r * c, 0.0]),
+                np.array([0.0, 0.0, 1.0]), np.array([-r * c, -r * s, 0.0]), z, z)
+
+    def locate(self, point=None, normal=None):
+        """u = atan2(n_y, n_x) from the normal (or the point), v = z of the point."""
+        if point is None:
+            raise ValueError("point is required to locate a contact on a cylinder")
+        p = np.asarray(point, dtype=float)
+        d = p if normal is None else _unit(normal)
+        return np.array([np.arctan2(d[1], d[0]), p[2]])
+
+    def __repr__(self):
+        return f"Cylinder(radius={self.radius!r})"

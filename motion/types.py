@@ -1,0 +1,176 @@
+"""Data exchanged between the CoSAM² modules and with a simulator (docs/motion.md).
+
+All arrays are numpy float arrays.  Frames and sign conventions: docs/conventions.md;
+twists are body velocities, wrenches (f, τ).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from motion.rigid import check_pose
+
+
+def _array(x, shape, name):
+    a = np.asarray(x, dtype=float)
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite array of shape {shape}, got {a.shape}")
+    return a
+
+
+@dataclass(frozen=True)
+class ContactCoordinates:
+    """η_i = (α_f, α_o, ψ) of Section 2: contact coordinates on the fingertip chart, on the
+    object chart, and the contact angle ψ between the Gauss frames (docs/conventions.md)."""
+
+    alpha_f: np.ndarray
+    alpha_o: np.ndarray
+    psi: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "alpha_f", _array(self.alpha_f, (2,), "alpha_f"))
+        object.__setattr__(self, "alpha_o", _array(self.alpha_o, (2,), "alpha_o"))
+        psi = float(self.psi)
+        if not np.isfinite(psi):
+            raise ValueError("psi must be finite")
+        object.__setattr__(self, "psi", psi)
+
+    def as_vector(self) -> np.ndarray:
+        """(α_f, α_o, ψ) ∈ R⁵, the paper's Section 2 ordering."""
+        return np.concatenate([self.alpha_f, self.alpha_o, [self.psi]])
+
+
+@dataclass
+class FingerSensing:
+    """What is sensed of finger i at one control tick.
+
+    theta:          joint positions θ_i (rad or m), shape (n_i,).
+    g_pf:           fingertip pose g_{pf_i}, 4×4, in the palm frame P.
+    jacobian:       optional body Jacobian of the fingertip frame F_i, shape (6, n_i):
+                    V^b_{pf_i} = J θ̇, rows (v, ω) in F_i coordinates.  Without it the
+                    inverse-kinematics module uses its own finger model.
+    eta:            optional contact coordinates η_i.  Without it, contact_point and
+                    contact_normal are required and converted by the pipeline.
+    contact_point:  optional contact point in the object frame O, shape (3,).
+    contact_normal: optional unit **inward** object normal at the contact, object frame
+                    (the direction the finger pushes, as grasp_forces' Contact.normal).
+    wrench:         optional measured fingertip wrench F_i^m = (f, τ), shape (6,): the
+                    wrench the finger applies **to the object**, in F_i coordinates,
+                    moment about the origin of F_i.  None = no force sensing (treated
+                    as equal to the desired wrench, i.e. no compliance correction).
+    """
+
+    theta: np.ndarray
+    g_pf: np.ndarray
+    jacobian: np.ndarray | None = None
+    eta: ContactCoordinates | None = None
+    contact_point: np.ndarray | None = None
+    contact_normal: np.ndarray | None = None
+    wrench: np.ndarray | None = None
+
+    def __post_init__(self):
+        self.theta = np.atleast_1d(np.asarray(self.theta, dtype=float))
+        if self.theta.ndim != 1 or not np.all(np.isfinite(self.theta)):
+            raise ValueError("theta must be a finite 1-D array")
+        self.g_pf = check_pose(self.g_pf, "g_pf")
+        if self.jacobian is not None:
+            self.jacobian = _array(self.jacobian, (6, self.theta.size), "jacobian")
+        if self.contact_point is not None:
+            self.contact_point = _array(self.contact_point, (3,), "contact_point")
+        if self.contact_normal is not None:
+            n = _array(self.contact_normal, (3,), "contact_normal")
+            if abs(np.linalg.norm(n) - 1.0) > 1e-6:
+                raise ValueError("contact_normal must be a unit vector")
+            self.contact_normal = n
+        if self.wrench is not None:
+            self.wrench = _array(self.wrench, (6,), "wrench")
+        if self.eta is None and (self.contact_point is None or self.contact_normal is None):
+            raise ValueError("either eta or both contact_point and contact_normal are required")
+
+
+@dataclass
+class SensedState:
+    """Everything the pipeline reads at one tick: time t (s), sensed object pose
+    g_po (4×4, palm frame P) and one FingerSensing per finger, in finger order."""
+
+    time: float
+    g_po: np.ndarray
+    fingers: list[FingerSensing]
+
+    def __post_init__(self):
+        self.time = float(self.time)
+        if not np.isfinite(self.time):
+            raise ValueError("time must be finite")
+        self.g_po = check_pose(self.g_po, "g_po")
+        if len(self.fingers) == 0:
+            raise ValueError("fingers must not be empty")
+
+
+@dataclass
+class ObjectTarget:
+    """Output of the Object Motion Generator: desired object pose g_po^d (4×4, P),
+    desired object body velocity V_po^d (6, in O) and desired object wrench F^d (6, in O,
+    moment about the origin of O): the wrench the fingers must apply to the object."""
+
+    pose: np.ndarray
+    twist: np.ndarray
+    wrench: np.ndarray
+
+
+@dataclass
+class CoordinatedMotion:
+    """Output of the Coordinated Motion Generator: desired fingertip body velocities
+    V_{pf_i}^d (each 6, in F_i), the commanded contact-coordinate rates α̇_{o_i} (each 2)
+    and the grasp quality f(α_o) at the current contacts."""
+
+    fingertip_twists: list[np.ndarray]
+    alpha_o_dot: list[np.ndarray]
+    quality: float
+
+
+@dataclass
+class ForceResult:
+    """Output of the Grasping Force Generator: contact-force coordinates x_i (each in its
+    contact frame C_i, docs/conventions.md), desired fingertip wrenches F_i^d (each 6, in
+    F_i, applied to the object) and the solver's report."""
+
+    contact_forces: list[np.ndarray]
+    fingertip_wrenches: list[np.ndarray]
+    success: bool
+    status: str
+    message: str = ""
+
+
+@dataclass
+class FingerCommand:
+    """Command for finger i: joint positions θ_i + θ̇_i dt, joint velocities θ̇_i, and the
+    fingertip body velocity V_{pf_i} (6, in F_i) they realise."""
+
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    twist: np.ndarray
+
+
+@dataclass
+class ControlCommand:
+    """Output of CoSAM2Pipeline.step: one FingerCommand per finger plus diagnostics.
+
+    object_target:      the ObjectTarget of this tick.
+    contacts:           contact coordinates η_i used (sensed or converted).
+    motion:             the CoordinatedMotion (V_pf^d, α̇_o, grasp quality f).
+    forces:             the ForceResult (x_i, F_i^d, solver status).
+    """
+
+    time: float
+    fingers: list[FingerCommand]
+    object_target: ObjectTarget
+    contacts: list[ContactCoordinates]
+    motion: CoordinatedMotion
+    forces: ForceResult
+
+    @property
+    def quality(self) -> float:
+        """Grasp quality f(α_o) at this tick."""
+        return self.motion.quality
