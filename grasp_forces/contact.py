@@ -64,6 +64,13 @@ def hat(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b for 3-vectors (np.cross costs ~10x more on single vectors)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 def default_tangent(normal: np.ndarray) -> np.ndarray:
     """The deterministic first tangent of docs/conventions.md.
 
@@ -85,7 +92,7 @@ def contact_frame(normal: np.ndarray, tangent: np.ndarray | None = None) -> np.n
         if norm < 1e-9:
             raise ValueError("tangent: must not be parallel to the normal")
         x = x / norm
-    return np.column_stack((x, np.cross(normal, x), normal))
+    return np.column_stack((x, cross(normal, x), normal))
 
 
 @dataclass(frozen=True, eq=False)
