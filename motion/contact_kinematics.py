@@ -1,0 +1,200 @@
+"""Kinematics of contact between an object and a fingertip (MLS §5.2, Montana 1988;
+seed Section 2; corrections of ../shared/notes/cosam2-math.md §1–2).
+
+Frames at contact i (docs/conventions.md): L_o and L_f are the Gauss frames of object
+and fingertip at the contact point; g_{l_o l_f} = (R_ψ³, 0).  Contact coordinates
+η = (α_f, α_o, ψ) are a :class:`motion.types.ContactCoordinates`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from motion.rigid import adjoint, inverse, pose
+from motion.surfaces import Surface
+from motion.types import ContactCoordinates
+
+#: R_0 of eq. (5): the 2-D rotation by −π/2.
+R0 = np.array([[0.0, 1.0], [-1.0, 0.0]])
+
+#: B^c of eq. (5): the rolling directions ω_x, ω_y of a twist.
+B_ROLL = np.zeros((6, 2))
+B_ROLL[3, 0] = B_ROLL[4, 1] = 1.0
+
+CONTACT_MODELS = ("fp", "pcwf", "sf")
+
+
+def R_psi(psi: float) -> np.ndarray:
+    """R_ψ = [[cos ψ, −sin ψ], [−sin ψ, −cos ψ]] (MLS eq. 5.17; symmetric, self-inverse)."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.array([[c, -s], [-s, -c]])
+
+
+def R_psi3(psi: float) -> np.ndarray:
+    """R_ψ³, the rotation of g_{l_o l_f} = g_{l_f l_o} (docs/conventions.md)."""
+    R = np.zeros((3, 3))
+    R[:2, :2] = R_psi(psi)
+    R[2, 2] = -1.0
+    return R
+
+
+def psi_from_frames(R_lo, R_lf) -> float:
+    """ψ from the Gauss frames (both in one frame): R_loᵀ R_lf = R_ψ³."""
+    A = np.asarray(R_lo).T @ np.asarray(R_lf)
+    return float(np.arctan2(-A[0, 1], A[0, 0]))
+
+
+def wrench_basis(model: str) -> np.ndarray:
+    """B_i of the contact model (MLS §5.2, Table 5.2): fp (f_n), pcwf (f_x, f_y, f_n),
+    sf (f_x, f_y, f_n, m_n); its columns also span the constrained relative velocities."""
+    if model not in CONTACT_MODELS:
+        raise ValueError(f"model must be one of {CONTACT_MODELS}, got {model!r}")
+    cols = {"fp": [2], "pcwf": [0, 1, 2], "sf": [0, 1, 2, 5]}[model]
+    return np.eye(6)[:, cols]
+
+
+def g_lo_lf(psi: float) -> np.ndarray:
+    """g_{l_o l_f} = (R_ψ³, 0): the contact frames coincide up to the contact angle."""
+    return pose(R_psi3(psi))
+
+
+def object_contact_frame(obj: Surface, eta: ContactCoordinates) -> np.ndarray:
+    """g_{o l_o} = (Gauss_o(α_o), c_o(α_o)) (the paper's g_{o_i})."""
+    return obj.frame(eta.alpha_o)
+
+
+def finger_contact_frame(finger: Surface, eta: ContactCoordinates) -> np.ndarray:
+    """g_{f l_f} = (Gauss_f(α_f), c_f(α_f))."""
+    return finger.frame(eta.alpha_f)
+
+
+def force_frame(obj: Surface, eta: ContactCoordinates) -> np.ndarray:
+    """g_{o c} = g_{o l_o} g_{l_o l_f}: the force contact frame C, axes of L_f, z_c = −n_o
+    (notes §1, docs/conventions.md)."""
+    return object_contact_frame(obj, eta) @ g_lo_lf(eta.psi)
+
+
+def finger_in_object(obj: Surface, finger: Surface, eta: ContactCoordinates) -> np.ndarray:
+    """g_{of} = g_{o l_o} g_{l_o l_f} g_{l_f f}, from eq. (1)."""
+    return force_frame(obj, eta) @ inverse(finger_contact_frame(finger, eta))
+
+
+def finger_to_object_contact(finger: Surface, eta: ContactCoordinates) -> np.ndarray:
+    """g_{f l_o} = g_{f l_f} g_{l_o l_f}⁻¹ (notes §1, back-map of eq. 3)."""
+    return finger_contact_frame(finger, eta) @ inverse(g_lo_lf(eta.psi))
+
+
+def relative_curvature(obj: Surface, finger: Surface, eta: ContactCoordinates) -> np.ndarray:
+    """K_f + K̃_o with K̃_o = R_ψ K_o R_ψ (MLS eq. 5.21)."""
+    Rp = R_psi(eta.psi)
+    K = finger.curvature(eta.alpha_f) + Rp @ obj.curvature(eta.alpha_o) @ Rp
+    if abs(np.linalg.det(K)) < 1e-12 * max(1.0, np.abs(K).max() ** 2):
+        raise ValueError("K_f + K~_o is singular: the surfaces osculate (e.g. plane on plane)")
+    return K
+
+
+def montana(obj: Surface, finger: Surface, eta: ContactCoordinates, V_lolf) -> tuple:
+    """Montana's equations (MLS eq. 5.21; notes §2): rates (α̇_f, α̇_o, ψ̇) of the contact
+    coordinates under the relative velocity V_{l_o l_f} = (v, ω) of the finger's contact
+    frame relative to the object's, in L_f, frames frozen to their bodies.  Requires
+    v_z = 0 (the surfaces stay in contact to first order)."""
+    V = np.asarray(V_lolf, dtype=float)
+    if V.shape != (6,):
+        raise ValueError(f"V_lolf must be a 6-vector, got shape {V.shape}")
+    Rp = R_psi(eta.psi)
+    Kf = finger.curvature(eta.alpha_f)
+    Ko_t = Rp @ obj.curvature(eta.alpha_o) @ Rp
+    Kinv = np.linalg.inv(relative_curvature(obj, finger, eta))
+    Mf, Mo = finger.metric(eta.alpha_f), obj.metric(eta.alpha_o)
+    w = np.array([-V[4], V[3]])
+    a_f = np.linalg.solve(Mf, Kinv @ (w - Ko_t @ V[:2]))
+    a_o = np.linalg.solve(Mo, Rp @ Kinv @ (w + Kf @ V[:2]))
+    psi_dot = V[5] + finger.torsion(eta.alpha_f) @ Mf @ a_f + obj.torsion(eta.alpha_o) @ Mo @ a_o
+    return a_f, a_o, float(psi_dot)
+
+
+def rolling_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, alpha_o_dot) -> np.ndarray:
+    """(ω_x, ω_y) = R_0 (K_f + K̃_o) R_ψ M_o α̇_o: the pure rolling V_{l_o l_f} = B^c ω that
+    moves the object contact at rate α̇_o (Montana with v = 0, ω_z = 0; notes §2)."""
+    a = np.asarray(alpha_o_dot, dtype=float)
+    return R0 @ relative_curvature(obj, finger, eta) @ R_psi(eta.psi) @ obj.metric(eta.alpha_o) @ a
+
+
+def rolling_rates(obj: Surface, finger: Surface, eta: ContactCoordinates, alpha_o_dot) -> tuple:
+    """Rolling relations (notes §2): M_f α̇_f = R_ψ M_o α̇_o and
+    ψ̇ = T_f M_f α̇_f + T_o M_o α̇_o; returns (α̇_f, ψ̇)."""
+    a_o = np.asarray(alpha_o_dot, dtype=float)
+    Mo, Mf = obj.metric(eta.alpha_o), finger.metric(eta.alpha_f)
+    a_f = np.linalg.solve(Mf, R_psi(eta.psi) @ Mo @ a_o)
+    psi_dot = finger.torsion(eta.alpha_f) @ Mf @ a_f + obj.torsion(eta.alpha_o) @ Mo @ a_o
+    return a_f, float(psi_dot)
+
+
+def rolling_operator(obj: Surface, finger: Surface, eta: ContactCoordinates) -> np.ndarray:
+    """T_i(η_i) of eq. (5), corrected (notes §1):
+    T_i = −Ad_{g_{l_o l_f}} B^c R_0 (K_f + K̃_o) R_ψ M_o = −B^c R_ψ R_0 (K_f + K̃_o) R_ψ M_o,
+    so that Ṽ_{pf_i} = Ad_{g_{l_o o}} V_po − T_i α̇_{o_i} rolls the contact at rate α̇_{o_i}."""
+    Rp = R_psi(eta.psi)
+    return -B_ROLL @ Rp @ R0 @ relative_curvature(obj, finger, eta) @ Rp @ obj.metric(eta.alpha_o)
+
+
+def contact_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, V_po, V_pf) -> np.ndarray:
+    """V_{l_o l_f} (in L_f) implied by the body velocities V_po (in O) and V_pf (in F), with
+    the contact frames frozen to their bodies: V_{l_o l_f} = Ad_{g_{l_f f}}(V_pf − Ad_{g_{fo}} V_po)
+    (notes §3, step 5).  Rolling without slip ⇔ its translation (and, for SF, ω_z) vanish."""
+    g_of = finger_in_object(obj, finger, eta)
+    V_of = np.asarray(V_pf, dtype=float) - adjoint(inverse(g_of)) @ np.asarray(V_po, dtype=float)
+    return adjoint(inverse(finger_contact_frame(finger, eta))) @ V_of
+
+
+def _contact_residual(obj: Surface, finger: Surface, g_of: np.ndarray, z: np.ndarray):
+    Ro = obj.gauss_frame(z[:2])
+    p_o = obj.point(z[:2])
+    p_f = g_of[:3, :3] @ finger.point(z[2:]) + g_of[:3, 3]
+    n_f = g_of[:3, :3] @ finger.normal(z[2:])
+    d = p_f - p_o
+    return np.array([Ro[:, 0] @ n_f, Ro[:, 1] @ n_f, Ro[:, 0] @ d, Ro[:, 1] @ d]), Ro, d, n_f
+
+
+def locate_contact(obj: Surface, finger: Surface, g_of, guess: ContactCoordinates,
+                   tol: float = 1e-13, max_iter: int = 50) -> tuple[ContactCoordinates, float]:
+    """Contact coordinates from the geometry alone: the pair of points whose normals are
+    opposite and whose separation is along the normal (Newton from ``guess``, numerical
+    Jacobian).  Returns (η, gap), gap = n_o·(p_f − p_o), > 0 separated, < 0 penetrating."""
+    g_of = np.asarray(g_of, dtype=float)
+    z = np.concatenate([guess.alpha_o, guess.alpha_f])
+    h = 1e-7
+    for _ in range(max_iter):
+        r, *_ = _contact_residual(obj, finger, g_of, z)
+        if np.linalg.norm(r) < tol:
+            break
+        J = np.empty((4, 4))
+        for j in range(4):
+            dz = np.zeros(4)
+            dz[j] = h
+            J[:, j] = (_contact_residual(obj, finger, g_of, z + dz)[0]
+                       - _contact_residual(obj, finger, g_of, z - dz)[0]) / (2 * h)
+        z = z - np.linalg.lstsq(J, r, rcond=None)[0]
+    r, Ro, d, n_f = _contact_residual(obj, finger, g_of, z)
+    if np.linalg.norm(r) > 1e3 * tol or Ro[:, 2] @ n_f > 0.0:
+        raise ValueError("locate_contact did not converge to a contact (surfaces too far apart?)")
+    R_lf = g_of[:3, :3] @ finger.gauss_frame(z[2:])
+    eta = ContactCoordinates(alpha_f=z[2:], alpha_o=z[:2], psi=psi_from_frames(Ro, R_lf))
+    return eta, float(Ro[:, 2] @ d)
+
+
+def contact_from_tactile(obj: Surface, finger: Surface, point_o, inward_normal_o, g_of) -> ContactCoordinates:
+    """η from raw tactile data: the contact point and the unit inward object normal (the
+    direction the finger pushes), both in the object frame, and the fingertip pose g_of in
+    the object frame.  Uses the surfaces' inverse Gauss maps (motion.surfaces)."""
+    p = np.asarray(point_o, dtype=float)
+    n_in = np.asarray(inward_normal_o, dtype=float)
+    if p.shape != (3,) or n_in.shape != (3,):
+        raise ValueError("point_o and inward_normal_o must be 3-vectors")
+    g_fo = inverse(np.asarray(g_of, dtype=float))
+    alpha_o = obj.locate(point=p, normal=-n_in)
+    # The fingertip's outward normal at the contact is the object's inward normal.
+    alpha_f = finger.locate(point=g_fo[:3, :3] @ p + g_fo[:3, 3], normal=g_fo[:3, :3] @ n_in)
+    R_lf = np.asarray(g_of)[:3, :3] @ finger.gauss_frame(alpha_f)
+    return ContactCoordinates(alpha_f=alpha_f, alpha_o=alpha_o,
+                              psi=psi_from_frames(obj.gauss_frame(alpha_o), R_lf))

@@ -1,0 +1,145 @@
+"""The CoSAM² pipeline of Figure 1: Object Motion Generator → Coordinated Motion Generator
+→ Grasping Force Generator → Compliance Motion Controller → Inverse Kinematics.
+
+Each module is reached only through the small interface below, so any one can be
+replaced (e.g. a Dextrous Manipulation Planner in place of the Coordinated Motion
+Generator).  Data types: motion.types; conventions: docs/conventions.md, docs/motion.md.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from motion.contact_kinematics import contact_from_tactile
+from motion.rigid import inverse
+from motion.surfaces import Surface
+from motion.types import (ContactCoordinates, ControlCommand, CoordinatedMotion, FingerCommand,
+                          FingerSensing, ForceResult, ObjectTarget, SensedState)
+
+
+@runtime_checkable
+class ObjectMotion(Protocol):
+    """Object Motion Generator: task → desired object pose, body twist and wrench."""
+
+    def target(self, t: float, g_po: np.ndarray) -> ObjectTarget:
+        """The target at time t (s), given the sensed object pose g_po (4×4, palm frame)."""
+
+
+@runtime_checkable
+class MotionCoordinator(Protocol):
+    """Coordinated Motion Generator (or a planner in its place): desired object twist and
+    contact states → desired fingertip twists."""
+
+    def fingertip_twists(self, V_po: np.ndarray, contacts: Sequence[ContactCoordinates],
+                         jacobians: Sequence[np.ndarray | None] | None = None) -> CoordinatedMotion:
+        """V_pf_i^d (body, F_i) for the object body twist V_po (O); ``jacobians`` are the
+        fingers' body Jacobians, for a joint-space resolution of redundancy."""
+
+
+@runtime_checkable
+class ForceGenerator(Protocol):
+    """Grasping Force Generator: desired object wrench → contact forces and fingertip wrenches."""
+
+    def forces(self, contacts: Sequence[ContactCoordinates], wrench: np.ndarray) -> ForceResult:
+        """Forces realising ``wrench`` (object frame) at the given contacts."""
+
+
+@runtime_checkable
+class ComplianceController(Protocol):
+    """Compliance Motion Controller: merges desired twists and the force error."""
+
+    def twists(self, desired_twists: Sequence[np.ndarray], desired_wrenches: Sequence[np.ndarray],
+               measured_wrenches: Sequence[np.ndarray | None]) -> list[np.ndarray]:
+        """Commanded fingertip body twists (eq. 22)."""
+
+
+@runtime_checkable
+class InverseKinematics(Protocol):
+    """Inverse Kinematics: fingertip twist → joint motion."""
+
+    def jacobian(self, finger: int, theta: np.ndarray) -> np.ndarray:
+        """Body Jacobian (6 × n_i, rows (v, ω) in F_i) of finger ``finger`` at θ."""
+
+    def joint_step(self, finger: int, theta: np.ndarray, twist: np.ndarray,
+                   jacobian: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(θ_cmd, θ̇): joint rates realising the body twist, and θ + θ̇ dt within limits."""
+
+
+def sensed_contacts(obj: Surface, fingertips: Sequence[Surface], sensed: SensedState) -> list[ContactCoordinates]:
+    """η_i of every finger: as sensed, or from raw tactile data (contact point and inward
+    normal in O) through the surfaces' inverse Gauss maps."""
+    g_op = inverse(sensed.g_po)
+    out = []
+    for surface, f in zip(fingertips, sensed.fingers):
+        if f.eta is not None:
+            out.append(f.eta)
+        else:
+            out.append(contact_from_tactile(obj, surface, f.contact_point, f.contact_normal, g_op @ f.g_pf))
+    return out
+
+
+class CoSAM2Pipeline:
+    """The CoSAM² control loop.  State lives in the modules (e.g. the force generator's
+    warm start, the object motion's start time), none in globals.
+
+    Parameters
+    ----------
+    object_surface, fingertip_surfaces : the contact geometry (motion.surfaces).
+    object_motion : ObjectMotion.
+    coordinator : MotionCoordinator.
+    force_generator : ForceGenerator.
+    compliance : ComplianceController.
+    ik : InverseKinematics.
+    """
+
+    def __init__(self, object_surface: Surface, fingertip_surfaces: Sequence[Surface],
+                 object_motion: ObjectMotion, coordinator: MotionCoordinator,
+                 force_generator: ForceGenerator, compliance: ComplianceController,
+                 ik: InverseKinematics):
+        for name, module, proto in (("object_motion", object_motion, ObjectMotion),
+                                    ("coordinator", coordinator, MotionCoordinator),
+                                    ("force_generator", force_generator, ForceGenerator),
+                                    ("compliance", compliance, ComplianceController),
+                                    ("ik", ik, InverseKinematics)):
+            if not isinstance(module, proto):
+                raise ValueError(f"{name} must implement {proto.__name__}")
+        if not isinstance(object_surface, Surface):
+            raise ValueError("object_surface must be a motion.surfaces.Surface")
+        self.object_surface = object_surface
+        self.fingertip_surfaces = list(fingertip_surfaces)
+        if not self.fingertip_surfaces or not all(isinstance(s, Surface) for s in self.fingertip_surfaces):
+            raise ValueError("fingertip_surfaces must be a non-empty list of Surface")
+        self.object_motion = object_motion
+        self.coordinator = coordinator
+        self.force_generator = force_generator
+        self.compliance = compliance
+        self.ik = ik
+
+    def _jacobian(self, i: int, f: FingerSensing) -> np.ndarray:
+        return f.jacobian if f.jacobian is not None else self.ik.jacobian(i, f.theta)
+
+    def step(self, sensed: SensedState, dt: float) -> ControlCommand:
+        """One control tick: sensed state → joint commands and diagnostics."""
+        if not isinstance(sensed, SensedState):
+            raise ValueError("sensed must be a SensedState")
+        if len(sensed.fingers) != len(self.fingertip_surfaces):
+            raise ValueError(f"sensed.fingers has {len(sensed.fingers)} fingers, "
+                             f"the pipeline {len(self.fingertip_surfaces)}")
+        dt = float(dt)
+        if not np.isfinite(dt) or dt <= 0.0:
+            raise ValueError(f"dt must be positive, got {dt}")
+        contacts = sensed_contacts(self.object_surface, self.fingertip_surfaces, sensed)
+        target = self.object_motion.target(sensed.time, sensed.g_po)
+        jacobians = [self._jacobian(i, f) for i, f in enumerate(sensed.fingers)]
+        motion = self.coordinator.fingertip_twists(target.twist, contacts, jacobians)
+        forces = self.force_generator.forces(contacts, target.wrench)
+        twists = self.compliance.twists(motion.fingertip_twists, forces.fingertip_wrenches,
+                                        [f.wrench for f in sensed.fingers])
+        commands = []
+        for i, (f, J, V) in enumerate(zip(sensed.fingers, jacobians, twists)):
+            theta_cmd, theta_dot = self.ik.joint_step(i, f.theta, V, J, dt)
+            commands.append(FingerCommand(theta=theta_cmd, theta_dot=theta_dot, twist=np.asarray(V)))
+        return ControlCommand(time=sensed.time, fingers=commands, object_target=target,
+                              contacts=contacts, motion=motion, forces=forces)
