@@ -1,0 +1,59 @@
+"""The Joint Level Controller of Figure 1: MuJoCo position actuators.
+
+The fingers are position-controlled devices (paper, Section 2): each tick the
+inverse-kinematics output — joint positions θ_i + θ̇_i dt — becomes the setpoint of
+the joint's ``position`` actuator (a PD servo, kp and kv set in :mod:`sim.models`).
+Contact force therefore arises only where a setpoint lies inside the object, which
+is exactly what the compliance term K_c (F^d − F^m) of eq. (22) steers.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from sim.models import HandModel
+
+
+class JointLevelController:
+    """Holds one position setpoint per finger joint and writes it to ``data.ctrl``.
+
+    Setpoints are clipped to the actuators' control ranges; ``saturated`` reports
+    whether the last command had to be clipped.
+    """
+
+    def __init__(self, physics, hand: HandModel):
+        self.model, self.data = physics.model.ptr, physics.data.ptr
+        self._actuators = []
+        for finger in hand.fingers:
+            ids = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in finger.actuators])
+            if np.any(ids < 0):
+                raise ValueError(f"actuators of {finger.name} not found in the model")
+            self._actuators.append(ids)
+        self.saturated = False
+        self.hold_current()
+
+    def hold_current(self) -> None:
+        """Set every setpoint to the joint's current position (no motion, no force)."""
+        for ids in self._actuators:
+            joints = self.model.actuator_trnid[ids, 0]
+            self.data.ctrl[ids] = self.data.qpos[self.model.jnt_qposadr[joints]]
+
+    def setpoints(self, finger: int) -> np.ndarray:
+        """The current setpoints θ_i^cmd of finger ``finger``."""
+        return self.data.ctrl[self._actuators[finger]].copy()
+
+    def command(self, finger: int, theta: np.ndarray) -> None:
+        """Set finger ``finger``'s joint position setpoints."""
+        ids = self._actuators[finger]
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != ids.shape or not np.all(np.isfinite(theta)):
+            raise ValueError(f"theta for finger {finger} must be a finite array of shape {ids.shape}")
+        low, high = self.model.actuator_ctrlrange[ids].T
+        clipped = np.clip(theta, low, high)
+        self.saturated = bool(np.any(clipped != theta))
+        self.data.ctrl[ids] = clipped
+
+    def increment(self, finger: int, delta: np.ndarray) -> None:
+        """Move finger ``finger``'s setpoints by ``delta`` (an incremental joint motion)."""
+        self.command(finger, self.setpoints(finger) + np.asarray(delta, dtype=float))

@@ -1,0 +1,166 @@
+"""The sensing layer against static grasps whose forces and geometry are known."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sim import calibration, models
+from sim.models import ContactSettings
+from sim.sensing import HandSensors, SensorNoise, fingertip_wrench
+
+
+@pytest.fixture(scope="module")
+def held():
+    """The Section 5 ball held still by the two pads for 1 s."""
+    return calibration.hold(models.two_finger_ball(), duration=1.0)
+
+
+def test_contact_forces_balance_the_weight(held):
+    result, physics, sensors = held
+    reading = sensors.read()
+    assert not result.dropped
+    weight = result.weight
+    total = np.sum([f.contact.force for f in reading.fingers], axis=0)
+    # Static ball: the fingers' forces on it sum to (0, 0, m g).
+    np.testing.assert_allclose(total, [0.0, 0.0, weight], atol=2e-3 * weight)
+    # The moments too: Σ (p_c − c) × f + τ = 0 about the ball centre.
+    centre = reading.g_po[:3, 3]
+    moment = np.sum([np.cross(f.contact.point - centre, f.contact.force) + f.contact.torque
+                     for f in reading.fingers], axis=0)
+    np.testing.assert_allclose(moment, 0.0, atol=1e-4 * weight * 0.04)
+    for f in reading.fingers:
+        assert f.contact.normal_force > 0.5  # the pads push, they do not pull
+        assert f.contact.tangential_force <= 1.0 * f.contact.normal_force  # inside the μ = 1 cone
+
+
+def test_measured_fingertip_wrench_is_the_contact_wrench_moved_to_the_fingertip(held):
+    _, physics, sensors = held
+    reading = sensors.read()
+    state = sensors.to_sensed_state(reading)
+    for f, sensed in zip(reading.fingers, state.fingers):
+        R, p = f.g_pf[:3, :3], f.g_pf[:3, 3]
+        # Independent route: the force along the pad normal is f_n and lies on +z_f.
+        np.testing.assert_allclose(sensed.wrench[2], f.contact.normal_force, rtol=1e-3)
+        # Back to the palm frame, moment about the contact point: recovers (force, torque).
+        force_p = R @ sensed.wrench[:3]
+        torque_p = R @ sensed.wrench[3:] - np.cross(f.contact.point - p, force_p)
+        np.testing.assert_allclose(force_p, f.contact.force, atol=1e-9)
+        np.testing.assert_allclose(torque_p, f.contact.torque, atol=1e-9)
+
+
+def _geometric_eta(g_po, g_pf, radius):
+    """η of a ball on a flat pad from the body poses alone (no contact data): the ball
+    touches the pad plane at c − ρ z_f, α_f is the foot of the centre on the pad, and
+    (u, v) solves the sphere chart c(u, v) = that point in the object frame."""
+    centre, z_f = g_po[:3, 3], g_pf[:3, 2]
+    point_o = g_po[:3, :3].T @ (-radius * z_f)
+    u = math.asin(point_o[2] / radius)
+    v = math.atan2(-point_o[1], point_o[0])
+    np.testing.assert_allclose(models.sphere_point(radius, u, v), point_o, atol=1e-12)
+    alpha_f = (g_pf[:3, :3].T @ (centre - g_pf[:3, 3]))[:2]
+    x_o = g_po[:3, :3] @ models.sphere_gauss_frame(u, v)[:, 0]
+    y_o = g_po[:3, :3] @ models.sphere_gauss_frame(u, v)[:, 1]
+    x_f = g_pf[:3, 0]
+    psi = math.atan2(-(y_o @ x_f), x_o @ x_f)  # R_{l_o l_f} = R_ψ³: x_f = (cψ, −sψ, 0) in L_o
+    return np.array([u, v]), alpha_f, psi
+
+
+def test_initial_contact_coordinates_are_the_papers():
+    hand = models.two_finger_ball()
+    physics = hand.physics()
+    sensors = HandSensors(physics, hand)
+    # The initial state touches at zero depth; a hair of squeeze makes the contact active.
+    from sim.joint_control import JointLevelController
+
+    controller = JointLevelController(physics, hand)
+    calibration.squeeze(physics, hand, controller, 0.0005)
+    physics.step()  # the weld keeps the ball in place
+    physics.forward()
+    state = sensors.to_sensed_state(sensors.read())
+    expected = [(8.0, 90.0), (6.0, -90.0)]
+    for f, (u, v) in zip(state.fingers, expected):
+        np.testing.assert_allclose(np.degrees(f.eta.alpha_o), [u, v], atol=0.02)
+        assert abs(f.eta.psi) < 1e-6
+        np.testing.assert_allclose(f.eta.alpha_f, 0.0, atol=2e-4)
+
+
+def test_contact_coordinates_match_the_geometry_of_a_hold(held):
+    _, physics, sensors = held
+    reading = sensors.read()
+    state = sensors.to_sensed_state(reading)
+    radius = sensors.hand.obj.size[0]
+    for f, sensed in zip(reading.fingers, state.fingers):
+        alpha_o, alpha_f, psi = _geometric_eta(reading.g_po, f.g_pf, radius)
+        # MuJoCo's contact point sits mid-penetration (≈ 0.2 mm): allow that much.
+        np.testing.assert_allclose(sensed.eta.alpha_o, alpha_o, atol=1e-3)
+        np.testing.assert_allclose(sensed.eta.alpha_f, alpha_f, atol=3e-4)
+        assert abs(math.remainder(sensed.eta.psi - psi, 2 * math.pi)) < 1e-3
+
+
+def test_body_jacobian_matches_finite_differences(held):
+    _, physics, sensors = held
+    model_reading = sensors.read()
+    finger = model_reading.fingers[0]
+    qadr = sensors._fingers[0][2]
+    qpos0 = physics.data.qpos.copy()
+    h = 1e-6
+    for k in range(len(qadr)):
+        physics.data.qpos[:] = qpos0
+        physics.data.qpos[qadr[k]] += h
+        physics.forward()
+        g1 = sensors.read().fingers[0].g_pf
+        # Body velocity from the pose difference: g⁻¹ (g1 − g0)/h → (Rᵀ ṗ, vee(Rᵀ Ṙ)).
+        R0, p0 = finger.g_pf[:3, :3], finger.g_pf[:3, 3]
+        v = R0.T @ (g1[:3, 3] - p0) / h
+        W = R0.T @ (g1[:3, :3] - R0) / h
+        w = np.array([W[2, 1], W[0, 2], W[1, 0]])
+        np.testing.assert_allclose(finger.jacobian[:, k], np.concatenate([v, w]), atol=1e-5)
+    physics.data.qpos[:] = qpos0
+    physics.forward()
+
+
+def test_latency_delays_and_noise_perturbs_the_reading(held):
+    _, physics, _ = held
+    hand = models.two_finger_ball()
+    delayed = HandSensors(physics, hand, latency=2)
+    first = delayed.sensed_reading()
+    physics.step()
+    physics.step()
+    second = delayed.sensed_reading()
+    third = delayed.sensed_reading()
+    assert second.time == first.time and third.time == first.time  # buffer still filling
+    physics.step()
+    fourth = delayed.sensed_reading()
+    assert fourth.time > first.time
+    noisy = HandSensors(physics, hand, noise=SensorNoise(force=0.05, position=1e-4, seed=3))
+    truth = noisy.read()
+    samples = np.array([noisy.sensed_reading().fingers[0].contact.force - truth.fingers[0].contact.force
+                        for _ in range(400)])
+    assert 0.04 < samples.std() < 0.06 and abs(samples.mean()) < 0.01
+    wrench = fingertip_wrench(truth.fingers[0].contact, truth.fingers[0].g_pf)
+    assert np.all(np.isfinite(wrench))
+
+
+def test_chosen_contact_settings_stop_the_creep_that_defaults_show():
+    chosen = calibration.measure_hold_slip(ContactSettings(), duration=2.0)
+    defaults = calibration.measure_hold_slip(ContactSettings(impratio=1.0, noslip_iterations=0), duration=2.0)
+    assert not chosen.dropped and chosen.slip < 1e-4
+    assert defaults.slip > 100 * chosen.slip
+
+
+@pytest.mark.parametrize("bad", [dict(timestep=0.0), dict(cone="round"), dict(impratio=0.5),
+                                 dict(friction=-1.0), dict(pad_condim=2), dict(solref=(0.001, 1.0))])
+def test_contact_settings_reject_bad_values(bad):
+    with pytest.raises(ValueError):
+        ContactSettings(**bad)
+
+
+def test_models_reject_bad_values():
+    with pytest.raises(ValueError, match="radius"):
+        models.two_finger_ball(radius=0.0)
+    with pytest.raises(ValueError, match="obj"):
+        models.three_finger_hand(obj="cone")
+    with pytest.raises(ValueError, match="latency"):
+        hand = models.two_finger_ball()
+        HandSensors(hand.physics(), hand, latency=-1)
