@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from motion.rigid import adjoint, inverse, pose
-from motion.surfaces import Surface
+from motion.surfaces import Plane, Sphere, Surface
 from motion.types import ContactCoordinates
 
 #: R_0 of eq. (5): the 2-D rotation by −π/2.
@@ -156,12 +156,34 @@ def _contact_residual(obj: Surface, finger: Surface, g_of: np.ndarray, z: np.nda
     return np.array([Ro[:, 0] @ n_f, Ro[:, 1] @ n_f, Ro[:, 0] @ d, Ro[:, 1] @ d]), Ro, d, n_f
 
 
+def _ball_contact(obj: Sphere, finger: Surface, g_of: np.ndarray):
+    """Closed form for a ball (centred at O) against a plane or a sphere centred at F:
+    the contact normal is −(plane normal), or the line between the centres."""
+    R, p = g_of[:3, :3], g_of[:3, 3]
+    if isinstance(finger, Plane):
+        n_o = -R[:, 2]
+        q = R.T @ (obj.radius * n_o - p)   # the ball's nearest point, in F
+        alpha_f, gap = q[:2], q[2]
+    else:
+        n_o = p / np.linalg.norm(p)
+        alpha_f = finger.locate(normal=-R.T @ n_o)
+        gap = np.linalg.norm(p) - obj.radius - finger.radius
+    alpha_o = obj.locate(normal=n_o)
+    R_lf = R @ finger.gauss_frame(alpha_f)
+    eta = ContactCoordinates(alpha_f=alpha_f, alpha_o=alpha_o,
+                             psi=psi_from_frames(obj.gauss_frame(alpha_o), R_lf))
+    return eta, float(gap)
+
+
 def locate_contact(obj: Surface, finger: Surface, g_of, guess: ContactCoordinates,
                    tol: float = 1e-13, max_iter: int = 50) -> tuple[ContactCoordinates, float]:
     """Contact coordinates from the geometry alone: the pair of points whose normals are
-    opposite and whose separation is along the normal (Newton from ``guess``, numerical
-    Jacobian).  Returns (η, gap), gap = n_o·(p_f − p_o), > 0 separated, < 0 penetrating."""
+    opposite and whose separation is along the normal (closed form for a ball against a
+    plane or sphere; otherwise Newton from ``guess`` with a numerical Jacobian).
+    Returns (η, gap), gap = n_o·(p_f − p_o), > 0 separated, < 0 penetrating."""
     g_of = np.asarray(g_of, dtype=float)
+    if type(obj) is Sphere and type(finger) in (Plane, Sphere):
+        return _ball_contact(obj, finger, g_of)
     z = np.concatenate([guess.alpha_o, guess.alpha_f])
     h = 1e-7
     for _ in range(max_iter):

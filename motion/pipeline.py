@@ -135,8 +135,9 @@ class CoSAM2Pipeline:
         jacobians = [self._jacobian(i, f) for i, f in enumerate(sensed.fingers)]
         motion = self.coordinator.fingertip_twists(target.twist, contacts, jacobians)
         forces = self.force_generator.forces(contacts, target.wrench)
-        twists = self.compliance.twists(motion.fingertip_twists, forces.fingertip_wrenches,
-                                        [f.wrench for f in sensed.fingers])
+        # Without a force solution there is no F^d: skip the force correction of eq. (22).
+        measured = [f.wrench for f in sensed.fingers] if forces.success else [None] * len(sensed.fingers)
+        twists = self.compliance.twists(motion.fingertip_twists, forces.fingertip_wrenches, measured)
         commands = []
         for i, (f, J, V) in enumerate(zip(sensed.fingers, jacobians, twists)):
             theta_cmd, theta_dot = self.ik.joint_step(i, f.theta, V, J, dt)

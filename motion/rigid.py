@@ -31,6 +31,11 @@ def check_pose(g, name: str = "g") -> np.ndarray:
     return a
 
 
+def cross(a, b) -> np.ndarray:
+    """a × b for 3-vectors (numpy.cross is an order of magnitude slower on small arrays)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def hat(w) -> np.ndarray:
     """ŵ, the skew matrix with ŵ x = w × x (MLS eq. 2.4)."""
     w = _vector(w, 3, "w")

@@ -16,10 +16,12 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from motion.rigid import cross
+
 
 def _alpha(alpha) -> np.ndarray:
     a = np.asarray(alpha, dtype=float)
-    if a.shape != (2,) or not np.all(np.isfinite(a)):
+    if a.shape != (2,) or not (np.isfinite(a[0]) and np.isfinite(a[1])):
         raise ValueError(f"alpha must be a finite (u, v) pair, got shape {a.shape}")
     return a
 
@@ -69,7 +71,7 @@ class Surface(ABC):
         if ny < 1e-12:
             raise ValueError(f"the chart is singular at alpha={alpha}")
         y = y / ny
-        return np.column_stack([x, y, np.cross(x, y)])
+        return np.column_stack([x, y, cross(x, y)])
 
     def frame(self, alpha) -> np.ndarray:
         """g_{o l_o} (or g_{f l_f}): the Gauss frame as a 4×4 pose in the surface's frame."""

@@ -1,0 +1,64 @@
+"""Compliance Motion Controller (Section 4, eq. 22).
+
+Fingertip wrenches are those the finger applies to the object, written in the fingertip
+frame F_i with moments about its origin (docs/motion.md).  The gain K_ci (6×6, symmetric)
+maps the wrench error to a fingertip body-twist correction, in (m/s)/N and (rad/s)/(N·m).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from motion.contact_kinematics import finger_contact_frame, wrench_basis
+from motion.rigid import adjoint, inverse
+from motion.surfaces import Surface
+from motion.types import ContactCoordinates
+
+
+def fingertip_wrench(finger: Surface, eta: ContactCoordinates, x, model: str) -> np.ndarray:
+    """F_i^d = Ad^T_{g_{f c}⁻¹} B_i x_i with g_{f c} = g_{f l_f} (Section 4, notes §1): the
+    contact-frame force x_i as a wrench in F_i."""
+    B = wrench_basis(model)
+    x = np.asarray(x, dtype=float)
+    if x.shape != (B.shape[1],):
+        raise ValueError(f"x must have {B.shape[1]} components for model {model!r}, got {x.shape}")
+    return adjoint(inverse(finger_contact_frame(finger, eta))).T @ (B @ x)
+
+
+def section5_gain(k_normal: float = 0.02) -> np.ndarray:
+    """The paper's Section 5 compliance: K_ci[2][2] = k (the z_f, i.e. normal, entry of a
+    flat fingertip, 0-based), all other entries zero."""
+    K = np.zeros((6, 6))
+    K[2, 2] = k_normal
+    return K
+
+
+def compliant_twist(V_d, K_c, F_d, F_m) -> np.ndarray:
+    """V_pf_i = V_pf_i^d + K_ci (F_i^d − F_i^m) (eq. 22)."""
+    return np.asarray(V_d, dtype=float) + K_c @ (np.asarray(F_d, dtype=float) - np.asarray(F_m, dtype=float))
+
+
+class ComplianceMotionController:
+    """Eq. (22) for every finger.  ``gains``: one 6×6 symmetric K_ci per finger, or one
+    for all.  A finger without a measured wrench gets V_pf_i^d unchanged."""
+
+    def __init__(self, gains: np.ndarray | Sequence[np.ndarray]):
+        g = np.asarray(gains, dtype=float)
+        g = g[None] if g.ndim == 2 else g
+        if g.ndim != 3 or g.shape[1:] != (6, 6) or not np.all(np.isfinite(g)):
+            raise ValueError("gains must be a 6x6 matrix or a list of 6x6 matrices")
+        if not np.allclose(g, np.transpose(g, (0, 2, 1))):
+            raise ValueError("gains must be symmetric (Section 4)")
+        self.gains = g
+
+    def twists(self, desired_twists, desired_wrenches, measured_wrenches) -> list[np.ndarray]:
+        k = len(desired_twists)
+        if len(self.gains) not in (1, k):
+            raise ValueError(f"gains has {len(self.gains)} matrices for {k} fingers")
+        out = []
+        for i, (V, F_d, F_m) in enumerate(zip(desired_twists, desired_wrenches, measured_wrenches)):
+            K = self.gains[0 if len(self.gains) == 1 else i]
+            out.append(np.asarray(V, dtype=float).copy() if F_m is None else compliant_twist(V, K, F_d, F_m))
+        return out

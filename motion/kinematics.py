@@ -1,0 +1,156 @@
+"""Finger kinematics (MLS Ch. 3): serial chains by the product of exponentials, body
+Jacobians, and differential inverse kinematics by damped least squares with joint limits.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from motion.rigid import adjoint, check_pose, exp_se3, inverse, log_se3
+
+
+def revolute_twist(axis, point) -> np.ndarray:
+    """ξ = (−ω × q, ω) of a revolute joint about the unit axis ω through q (MLS eq. 3.3)."""
+    w = np.asarray(axis, dtype=float)
+    w = w / np.linalg.norm(w)
+    return np.concatenate([-np.cross(w, np.asarray(point, dtype=float)), w])
+
+
+def prismatic_twist(axis) -> np.ndarray:
+    """ξ = (v, 0) of a prismatic joint along the unit axis v (MLS eq. 3.4)."""
+    v = np.asarray(axis, dtype=float)
+    return np.concatenate([v / np.linalg.norm(v), np.zeros(3)])
+
+
+def body_jacobian_from_world(jacp, jacr, R_pf) -> np.ndarray:
+    """Body Jacobian of F_i from a simulator's world-frame Jacobians of the frame's origin
+    (MuJoCo's mj_jacSite: ṗ = jacp θ̇, ω_world = jacr θ̇): J^b = [Rᵀ jacp; Rᵀ jacr]."""
+    R = np.asarray(R_pf, dtype=float)
+    return np.vstack([R.T @ np.asarray(jacp, dtype=float), R.T @ np.asarray(jacr, dtype=float)])
+
+
+class SerialChain:
+    """g_pf(θ) = e^{ξ̂_1 θ_1} ⋯ e^{ξ̂_n θ_n} g_pf(0) (MLS eq. 3.2), joint twists ξ_j in the
+    palm frame, with joint limits ``lower`` ≤ θ ≤ ``upper``."""
+
+    def __init__(self, twists, home, lower=None, upper=None):
+        self.twists = np.atleast_2d(np.asarray(twists, dtype=float))
+        if self.twists.ndim != 2 or self.twists.shape[1] != 6 or not np.all(np.isfinite(self.twists)):
+            raise ValueError("twists must be an (n, 6) array of finite joint twists")
+        n = len(self.twists)
+        self.home = check_pose(home, "home")
+        self.lower = np.full(n, -np.inf) if lower is None else np.asarray(lower, dtype=float)
+        self.upper = np.full(n, np.inf) if upper is None else np.asarray(upper, dtype=float)
+        if self.lower.shape != (n,) or self.upper.shape != (n,) or np.any(self.lower > self.upper):
+            raise ValueError(f"lower and upper must be {n} limits with lower <= upper")
+
+    @property
+    def n(self) -> int:
+        return len(self.twists)
+
+    def joint_vector(self, theta) -> np.ndarray:
+        """θ as a float array of the chain's length (ValueError otherwise)."""
+        theta = np.atleast_1d(np.asarray(theta, dtype=float))
+        if theta.shape != (self.n,) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"theta must be {self.n} finite joint values, got shape {theta.shape}")
+        return theta
+
+    def forward(self, theta) -> np.ndarray:
+        """g_pf(θ), MLS eq. 3.2."""
+        g = np.eye(4)
+        for xi, q in zip(self.twists, self.joint_vector(theta)):
+            g = g @ exp_se3(xi * q)
+        return g @ self.home
+
+    def spatial_jacobian(self, theta) -> np.ndarray:
+        """J^s = [ξ_1, ξ'_2, …], ξ'_j = Ad_{e^{ξ̂_1θ_1}⋯e^{ξ̂_{j−1}θ_{j−1}}} ξ_j (MLS eq. 3.54)."""
+        g = np.eye(4)
+        cols = []
+        for xi, q in zip(self.twists, self.joint_vector(theta)):
+            cols.append(adjoint(g) @ xi)
+            g = g @ exp_se3(xi * q)
+        return np.column_stack(cols)
+
+    def body_jacobian(self, theta) -> np.ndarray:
+        """J^b = Ad_{g_pf(θ)⁻¹} J^s (MLS eq. 3.56): V^b_pf = J^b θ̇."""
+        return adjoint(inverse(self.forward(theta))) @ self.spatial_jacobian(theta)
+
+
+def dls_rates(J, V, damping: float = 1e-3) -> np.ndarray:
+    """θ̇ = Jᵀ(JJᵀ + λ²I)⁻¹ V, the damped least-squares inverse (Wampler 1986)."""
+    J = np.asarray(J, dtype=float)
+    return J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(J.shape[0]), np.asarray(V, dtype=float))
+
+
+def limited_dls_rates(J, V, theta, lower, upper, dt: float, damping: float = 1e-3) -> np.ndarray:
+    """DLS rates that keep θ + θ̇ dt within [lower, upper]: a joint that would cross a limit
+    is stopped at it and the others re-solve the remaining twist (clamping loop)."""
+    J = np.asarray(J, dtype=float)
+    theta = np.asarray(theta, dtype=float)
+    lo, hi = (np.asarray(lower, dtype=float) - theta) / dt, (np.asarray(upper, dtype=float) - theta) / dt
+    lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)  # a joint already past a limit may only return
+    rates = np.zeros(J.shape[1])
+    free = np.ones(J.shape[1], dtype=bool)
+    for _ in range(J.shape[1]):
+        residual = np.asarray(V, dtype=float) - J[:, ~free] @ rates[~free]
+        rates[free] = dls_rates(J[:, free], residual, damping) if free.any() else 0.0
+        over = free & ((rates < lo) | (rates > hi))
+        if not over.any():
+            break
+        rates[over] = np.clip(rates[over], lo[over], hi[over])
+        free &= ~over
+    return np.clip(rates, lo, hi)
+
+
+def solve_ik(chain: SerialChain, g_target, theta0, damping: float = 1e-2, tol: float = 1e-10,
+             max_iter: int = 200) -> tuple[np.ndarray, bool]:
+    """Position IK by iterated limited DLS steps on the body error log(g_pf(θ)⁻¹ g_target);
+    returns (θ, converged)."""
+    g_target = check_pose(g_target, "g_target")
+    theta = chain.joint_vector(theta0).copy()
+    for _ in range(max_iter):
+        err = log_se3(inverse(chain.forward(theta)) @ g_target)
+        if np.linalg.norm(err) < tol:
+            return theta, True
+        theta = theta + limited_dls_rates(chain.body_jacobian(theta), err, theta, chain.lower,
+                                          chain.upper, 1.0, damping)
+    err = log_se3(inverse(chain.forward(theta)) @ g_target)
+    return theta, bool(np.linalg.norm(err) < tol)
+
+
+class DLSInverseKinematics:
+    """Inverse Kinematics module: θ̇ from the commanded fingertip body twist by limited DLS.
+
+    ``chains``: one SerialChain per finger (its model gives Jacobians and limits), or None
+    when the simulator supplies every Jacobian; then ``lower``/``upper`` (lists, one array
+    per finger) give the limits, default none.
+    """
+
+    def __init__(self, chains: Sequence[SerialChain] | None = None, damping: float = 1e-3,
+                 lower: Sequence[np.ndarray] | None = None, upper: Sequence[np.ndarray] | None = None):
+        if not damping >= 0.0:
+            raise ValueError("damping must be non-negative")
+        self.chains = None if chains is None else list(chains)
+        self.damping = float(damping)
+        self.lower = lower
+        self.upper = upper
+
+    def _limits(self, finger: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        if self.chains is not None:
+            return self.chains[finger].lower, self.chains[finger].upper
+        lo = np.full(n, -np.inf) if self.lower is None else np.asarray(self.lower[finger], dtype=float)
+        hi = np.full(n, np.inf) if self.upper is None else np.asarray(self.upper[finger], dtype=float)
+        return lo, hi
+
+    def jacobian(self, finger: int, theta) -> np.ndarray:
+        if self.chains is None:
+            raise ValueError("no finger model: the sensed state must supply each finger's jacobian")
+        return self.chains[finger].body_jacobian(theta)
+
+    def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
+        theta = np.asarray(theta, dtype=float)
+        lo, hi = self._limits(finger, theta.size)
+        rates = limited_dls_rates(jacobian, twist, theta, lo, hi, dt, self.damping)
+        return np.clip(theta + rates * dt, lo, hi), rates

@@ -1,0 +1,133 @@
+"""Object Motion Generator (Figure 1): desired object pose, body twist and wrench from a task.
+
+A task is a reference pose g_d(t) with its body velocity V_d(t).  The commanded object
+body twist adds feedback on the sensed pose g_po: with the error g_e = g_po⁻¹ g_d,
+V_po^d = Ad_{g_e} V_d + k_p log(g_e)^∨ (the body twist that follows g_d and decays the
+error at rate k_p).  The desired wrench F^d (object frame, moment about its origin) is
+the one the fingers must apply: gravity compensation plus a task wrench.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Sequence
+
+import numpy as np
+
+from motion.rigid import adjoint, check_pose, exp_se3, inverse, log_se3
+from motion.types import ObjectTarget
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+def quintic(tau: float) -> tuple[float, float]:
+    """s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ on [0, 1] and ds/dτ: zero velocity and acceleration at both ends."""
+    tau = min(max(tau, 0.0), 1.0)
+    return 10 * tau**3 - 15 * tau**4 + 6 * tau**5, 30 * tau**2 - 60 * tau**3 + 30 * tau**4
+
+
+def gravity_wrench(R_po, mass: float, com=(0.0, 0.0, 0.0), gravity=GRAVITY) -> np.ndarray:
+    """F^d cancelling the weight (conventions.md, eq. 11): force −m g written in O,
+    moment com × force about the origin of O."""
+    f = -mass * np.asarray(R_po).T @ np.asarray(gravity, dtype=float)
+    return np.concatenate([f, np.cross(np.asarray(com, dtype=float), f)])
+
+
+def tracking_twist(g_po, g_d, V_d, gain: float) -> np.ndarray:
+    """V_po^d = Ad_{g_e} V_d + k_p log(g_e)^∨, g_e = g_po⁻¹ g_d."""
+    g_e = inverse(g_po) @ g_d
+    return adjoint(g_e) @ V_d + gain * log_se3(g_e)
+
+
+class TrajectoryMotion(ABC):
+    """Common part of the task generators: feedback, wrench and the start pose.
+
+    ``start_pose`` None takes the first sensed pose as the start (kept in ``self.start_pose``).
+    ``gain`` k_p (1/s), ``mass`` (kg), ``com`` (centre of mass in O), ``gravity`` (in P),
+    ``task_wrench`` (extra wrench on the object, in O).
+    """
+
+    def __init__(self, start_pose=None, gain: float = 1.0, mass: float = 0.0, com=(0.0, 0.0, 0.0),
+                 gravity=GRAVITY, task_wrench=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), t0: float = 0.0):
+        self.start_pose = None if start_pose is None else check_pose(start_pose, "start_pose")
+        if not np.isfinite(gain) or gain < 0.0:
+            raise ValueError(f"gain must be non-negative, got {gain}")
+        if not np.isfinite(mass) or mass < 0.0:
+            raise ValueError(f"mass must be non-negative, got {mass}")
+        self.gain, self.mass, self.t0 = float(gain), float(mass), float(t0)
+        self.com = np.asarray(com, dtype=float)
+        self.gravity = np.asarray(gravity, dtype=float)
+        self.task_wrench = np.asarray(task_wrench, dtype=float)
+        if self.com.shape != (3,) or self.gravity.shape != (3,) or self.task_wrench.shape != (6,):
+            raise ValueError("com and gravity must be 3-vectors, task_wrench a 6-vector")
+
+    @abstractmethod
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(g_d(t), V_d(t)): reference pose (P) and its body velocity (O)."""
+
+    def target(self, t: float, g_po) -> ObjectTarget:
+        g_po = check_pose(g_po, "g_po")
+        if self.start_pose is None:
+            self.start_pose = g_po.copy()
+        g_d, V_d = self.reference(float(t) - self.t0)
+        wrench = gravity_wrench(g_po[:3, :3], self.mass, self.com, self.gravity) + self.task_wrench
+        return ObjectTarget(pose=g_d, twist=tracking_twist(g_po, g_d, V_d, self.gain), wrench=wrench)
+
+
+class StraightLineMotion(TrajectoryMotion):
+    """Translation by ``displacement`` (palm frame, m) in ``duration`` s with the quintic
+    profile, orientation fixed — the paper's Section 5 task (100 mm along z)."""
+
+    def __init__(self, displacement, duration: float, **kwargs):
+        super().__init__(**kwargs)
+        self.displacement = np.asarray(displacement, dtype=float)
+        if self.displacement.shape != (3,) or not np.all(np.isfinite(self.displacement)):
+            raise ValueError("displacement must be a finite 3-vector")
+        if not duration > 0.0:
+            raise ValueError(f"duration must be positive, got {duration}")
+        self.duration = float(duration)
+
+    def reference(self, t):
+        s, ds = quintic(t / self.duration)
+        g = self.start_pose.copy()
+        g[:3, 3] += s * self.displacement
+        ds = ds / self.duration if 0.0 <= t <= self.duration else 0.0
+        return g, np.concatenate([g[:3, :3].T @ self.displacement * ds, np.zeros(3)])
+
+
+class ScrewMotion(TrajectoryMotion):
+    """Constant body twist ξ: g_d(t) = g_0 e^{ξ̂ t} (Example 2.1: ξ = (0, ρ, 0, 0, 0, 1))."""
+
+    def __init__(self, twist, **kwargs):
+        super().__init__(**kwargs)
+        self.twist = np.asarray(twist, dtype=float)
+        if self.twist.shape != (6,) or not np.all(np.isfinite(self.twist)):
+            raise ValueError("twist must be a finite 6-vector")
+
+    def reference(self, t):
+        return self.start_pose @ exp_se3(self.twist * max(t, 0.0)), self.twist.copy()
+
+
+class WaypointMotion(TrajectoryMotion):
+    """Pose waypoints g_k (P) at times t_k: between them the geodesic g_k e^{s ξ̂_k},
+    ξ_k = log(g_k⁻¹ g_{k+1}), with the quintic s; held at the last waypoint."""
+
+    def __init__(self, times: Sequence[float], poses: Sequence[np.ndarray], **kwargs):
+        times = np.asarray(times, dtype=float)
+        if times.ndim != 1 or len(times) < 2 or np.any(np.diff(times) <= 0.0):
+            raise ValueError("times must be at least two strictly increasing values")
+        if len(poses) != len(times):
+            raise ValueError("poses must have one pose per time")
+        poses = [check_pose(g, f"poses[{k}]") for k, g in enumerate(poses)]
+        super().__init__(start_pose=poses[0], **kwargs)
+        self.times, self.poses = times, poses
+        self.twists = [log_se3(inverse(a) @ b) for a, b in zip(poses[:-1], poses[1:])]
+
+    def reference(self, t):
+        if t >= self.times[-1]:
+            return self.poses[-1].copy(), np.zeros(6)
+        k = max(int(np.searchsorted(self.times, t, side="right")) - 1, 0)
+        T = self.times[k + 1] - self.times[k]
+        s, ds = quintic((t - self.times[k]) / T)
+        ds = ds / T if t >= self.times[0] else 0.0
+        return self.poses[k] @ exp_se3(s * self.twists[k]), ds * self.twists[k]
