@@ -9,6 +9,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from grasp_forces._validate import positive_scalar
 from grasp_forces.cones import ConeMargins, soc_map
 from grasp_forces.conic import ConeBlocks, solve_conic
 from grasp_forces.contact import Contact
@@ -126,8 +127,10 @@ class Grasp:
         q = np.zeros(n)
         q[-1] = -1.0
         result = solve_conic(None, q, A, b, cones)
-        if result.status != "optimal":
+        if result.status == "infeasible":  # no internal force with Σ f_n = 1 at all
             return -math.inf
+        if result.status != "optimal":
+            raise RuntimeError(f"force-closure SOCP failed: {result.message}")
         return float(result.x[-1])
 
     def force_closure(self, tol: float = 1e-9) -> bool:
@@ -165,6 +168,7 @@ class Grasp:
             raise ValueError("facets: need at least 3 pyramid edges")
         if torque_scale is None:
             torque_scale = max(float(np.linalg.norm(c.position)) for c in self.contacts) or 1.0
+        torque_scale = positive_scalar(torque_scale, "torque_scale")
         scale = np.concatenate((np.ones(3), np.full(3, 1.0 / torque_scale)))
         angles = 2.0 * np.pi * np.arange(facets) / facets
         wrenches = []

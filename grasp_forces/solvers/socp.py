@@ -60,6 +60,8 @@ def conic_data(problem: ForceProblem):
 def _solve_cvxpy(problem: ForceProblem, solver: str, tol: float, max_iter: int, verbose: bool) -> BackendResult:
     import cvxpy as cp
 
+    if solver.upper() not in cp.installed_solvers():
+        raise ValueError(f"cvxpy_solver: {solver!r} is not installed; installed: {cp.installed_solvers()}")
     grasp = problem.grasp
     x = cp.Variable(grasp.m)
     constraints = [problem.G @ x == problem.wrench]

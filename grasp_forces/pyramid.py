@@ -1,0 +1,121 @@
+"""Polyhedral friction cones ("friction pyramids") shared by the ``lp`` and ``qp`` methods.
+
+Each exact cone of docs/conventions.md is a circular cone in scaled coordinates,
+‖v‖ ≤ μ f_n, with v = (f_t1, f_t2) for PCWF and v = (f_t1, f_t2, μ m_n/μ_t) for SF
+(the elliptic soft-finger cone; :mod:`grasp_forces.cones`). The unit ball
+‖v‖ ≤ 1 is replaced by a polytope {v : a_j·v ≤ h_j}, so each cone becomes the
+linear rows a_j·v − h_j μ f_n ≤ 0:
+
+* ``"outer"``: tangent half-spaces at N unit directions d_j (a_j = d_j, h_j = 1), a
+  circumscribed polytope — the pyramid contains the exact cone;
+* ``"inner"``: the facets of the convex hull of the same directions, an inscribed
+  polytope — the pyramid lies inside the exact cone (h_j < 1).
+
+The directions are N equally spaced angles on the circle (PCWF) and, for SF, a
+latitude–longitude grid of N longitudes on N/2 − 1 rings plus the two poles. Doubling
+N keeps every previous direction, so both approximations tighten monotonically as N
+grows: inner objective ≥ exact ≥ outer, with the gap shrinking.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import ConvexHull
+
+from grasp_forces.grasp import Grasp
+
+APPROXIMATIONS = ("inner", "outer")
+
+
+def check_options(facets, approximation) -> int:
+    """Validate the pyramid options shared by ``lp`` and ``qp``; returns ``facets`` as an int."""
+    if isinstance(facets, bool) or not isinstance(facets, (int, np.integer)) or facets < 3:
+        raise ValueError(f"facets: expected an integer ≥ 3, got {facets!r}")
+    if approximation not in APPROXIMATIONS:
+        raise ValueError(f"approximation: expected one of {list(APPROXIMATIONS)}, got {approximation!r}")
+    return int(facets)
+
+
+@lru_cache(maxsize=64)
+def directions(dim: int, facets: int) -> np.ndarray:
+    """Unit directions d_j in R^dim (dim 2: the circle; dim 3: a lat-long grid of the sphere)."""
+    azimuth = 2.0 * math.pi * np.arange(facets) / facets
+    ring = np.column_stack((np.cos(azimuth), np.sin(azimuth)))
+    if dim == 2:
+        return ring
+    rings = max(2, facets // 2)
+    latitudes = -0.5 * math.pi + math.pi * np.arange(1, rings) / rings
+    points = [np.column_stack((math.cos(lat) * ring, np.full(facets, math.sin(lat)))) for lat in latitudes]
+    poles = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
+    return np.vstack(points + [poles])
+
+
+@lru_cache(maxsize=64)
+def unit_ball_halfspaces(dim: int, facets: int, approximation: str) -> tuple[np.ndarray, np.ndarray]:
+    """(a, h): unit normals and offsets of a polytope {v : a v ≤ h} approximating ‖v‖ ≤ 1."""
+    d = directions(dim, facets)
+    if approximation == "outer":
+        return d, np.ones(len(d))
+    hull = ConvexHull(d)
+    # Qhull triangulates coplanar facets: keep each distinct plane once.
+    planes = np.unique(np.round(hull.equations, 12), axis=0)
+    return planes[:, :-1], -planes[:, -1]
+
+
+def contact_rows(contact, facets: int, approximation: str) -> np.ndarray:
+    """H_i with H_i x_i ≤ 0 ⇔ x_i in the pyramid (FP: no rows; f_n ≥ 0 is a bound)."""
+    if contact.model == "fp":
+        return np.zeros((0, 1))
+    mu = contact.mu
+    if contact.model == "pcwf":
+        a, h = unit_ball_halfspaces(2, facets, approximation)
+        return np.column_stack((a[:, 0], a[:, 1], -mu * h))
+    a, h = unit_ball_halfspaces(3, facets, approximation)
+    return np.column_stack((a[:, 0], a[:, 1], -mu * h, a[:, 2] * mu / contact.torsional_mu))
+
+
+@dataclass(frozen=True, eq=False)
+class Pyramid:
+    """The linearised cones of a grasp: A x ≤ 0 and lb ≤ x ≤ ub (f_n ≥ 0, f_n ≤ f_max)."""
+
+    A: sp.csr_matrix
+    lb: np.ndarray
+    ub: np.ndarray
+    row_norms: np.ndarray
+
+    @classmethod
+    def build(cls, grasp: Grasp, facets: int, approximation: str) -> "Pyramid":
+        m = grasp.m
+        blocks = []
+        for offset, contact in zip(grasp.offsets, grasp.contacts):
+            rows = contact_rows(contact, facets, approximation)
+            block = np.zeros((rows.shape[0], m))
+            block[:, offset : offset + contact.dim] = rows
+            blocks.append(block)
+        A = np.vstack(blocks)
+        lb = np.full(m, -np.inf)
+        ub = np.full(m, np.inf)
+        lb[grasp.normal_indices] = 0.0
+        for index, contact in zip(grasp.normal_indices, grasp.contacts):
+            if contact.f_max is not None:
+                ub[index] = contact.f_max
+        return cls(sp.csr_matrix(A), lb, ub, np.linalg.norm(A, axis=1))
+
+    def inequalities(self) -> tuple[sp.csc_matrix, np.ndarray]:
+        """(C, d) with C x ≤ d: the pyramid rows and the finite bounds as rows (for QP backends
+        that reject infinite bounds)."""
+        eye = sp.eye(len(self.lb), format="csr")
+        low = np.flatnonzero(np.isfinite(self.lb))
+        high = np.flatnonzero(np.isfinite(self.ub))
+        C = sp.vstack((self.A, -eye[low], eye[high]), format="csc")
+        return C, np.concatenate((np.zeros(self.A.shape[0]), -self.lb[low], self.ub[high]))
+
+    def margin(self, x: np.ndarray) -> float:
+        """Smallest signed distance of x inside the pyramid and bounds (N); negative outside."""
+        inside = -(self.A @ x) / self.row_norms if self.A.shape[0] else np.array([np.inf])
+        return float(min(inside.min(), (x - self.lb).min(), (self.ub - x).min()))

@@ -1,0 +1,113 @@
+"""``"qp"``: min xᵀWx over friction pyramids, through any installed qpsolvers backend.
+
+min xᵀWx s.t. G x = w, x_i in an N-facet pyramid (:mod:`grasp_forces.pyramid`,
+inner by default), 0 ≤ f_n ≤ f_max — in qpsolvers' form ½xᵀPx + qᵀx with P = 2W,
+q = 0. Only ``"min_norm"`` is offered: with P = 0 it would be the LP of ``"lp"``,
+which HiGHS solves exactly while first-order QP solvers (OSQP) converge slowly on it.
+
+OSQP is the default. Its default tolerances (1e-3) are far too loose for the
+library's residual check, so ``tol`` (1e-9) is passed as each backend's own
+absolute/relative tolerances and OSQP also polishes. Backends that accept a primal
+start (``initvals``) get ``problem.warm_start``.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+from grasp_forces._validate import positive_scalar
+from grasp_forces.api import CHECK_TOL
+from grasp_forces.problem import BackendResult, ForceProblem
+from grasp_forces.pyramid import Pyramid, check_options
+from grasp_forces.registry import register_method
+from grasp_forces.solvers.lp import pyramid_check, solve_pyramid_lp
+
+#: qpsolvers backends that use ``initvals`` (the others ignore it with a warning).
+WARM_STARTABLE = frozenset({"osqp", "daqp", "proxqp", "scs"})
+
+
+def tolerance_options(solver: str, tol: float, max_iter: int) -> dict:
+    """Each backend's own names for the absolute/relative tolerances and the iteration limit."""
+    if solver == "osqp":
+        return {"eps_abs": tol, "eps_rel": tol, "polishing": True, "max_iter": max_iter, "raise_error": False}
+    if solver == "proxqp":
+        return {"eps_abs": tol, "eps_rel": tol, "max_iter": max_iter}
+    if solver == "scs":
+        return {"eps_abs": tol, "eps_rel": tol, "max_iters": max_iter}
+    if solver == "clarabel":
+        return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": max_iter}
+    if solver == "ecos":
+        return {"abstol": tol, "reltol": tol, "feastol": tol, "max_iters": max_iter}
+    if solver == "highs":
+        return {"primal_feasibility_tolerance": tol, "dual_feasibility_tolerance": tol}
+    if solver == "daqp":
+        return {"primal_tol": tol, "iter_limit": max_iter}
+    return {}
+
+
+def _not_found(problem: ForceProblem, pyramid: Pyramid, solver: str, backend_status: str) -> BackendResult:
+    """A backend that found no x: an LP over the same pyramid tells infeasibility from failure."""
+    nan = np.full(problem.grasp.m, np.nan)
+    feasibility = solve_pyramid_lp(problem, pyramid, np.zeros(problem.grasp.m), 1e-9, None)
+    if feasibility.status == 2:
+        return BackendResult(nan, "infeasible", f"qpsolvers/{solver}: no x in the pyramids (HiGHS: {feasibility.message})")
+    status = "max_iter" if "iter" in backend_status.lower() else "error"
+    return BackendResult(nan, status, f"qpsolvers/{solver}: no solution on a feasible problem ({backend_status})")
+
+
+@register_method(
+    "qp",
+    models={"fp", "pcwf", "sf"},
+    objectives=("min_norm",),
+    warm_start=True,
+    description="min xᵀWx over N-facet friction pyramids through qpsolvers (OSQP by default)",
+)
+def solve_qp(
+    problem: ForceProblem,
+    *,
+    solver: str = "osqp",
+    facets: int = 8,
+    approximation: str = "inner",
+    tol: float = 1e-9,
+    max_iter: int = 20000,
+    solver_options: dict | None = None,
+    verbose: bool = False,
+) -> BackendResult:
+    """Pyramid QP; ``solver`` is any of ``qpsolvers.available_solvers``; ``solver_options`` override."""
+    if solver not in qpsolvers.available_solvers:
+        raise ValueError(f"solver: qpsolvers backend {solver!r} is not installed; installed: {sorted(qpsolvers.available_solvers)}")
+    facets = check_options(facets, approximation)
+    tol = positive_scalar(tol, "tol")
+    if solver_options is not None and not isinstance(solver_options, dict):
+        raise ValueError(f"solver_options: expected a dict, got {type(solver_options).__name__}")
+    grasp = problem.grasp
+    pyramid = Pyramid.build(grasp, facets, approximation)
+    C, d = pyramid.inequalities()
+    P, A = 2.0 * problem.weight_matrix(), problem.G
+    if solver not in qpsolvers.dense_solvers:  # proxqp takes both; its dense backend is the robust one here
+        P, A = sp.csc_matrix(P), sp.csc_matrix(A)
+    else:
+        C = C.toarray()
+    qp = qpsolvers.Problem(P=P, q=np.zeros(grasp.m), G=C, h=d, A=A, b=problem.wrench)
+    options = tolerance_options(solver, tol, max_iter) | (solver_options or {})
+    initvals = problem.warm_start if solver in WARM_STARTABLE else None
+    with warnings.catch_warnings(record=True) as caught:  # qpsolvers warns on failure; we report it
+        warnings.simplefilter("always")
+        sol = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, verbose=verbose, **options)
+    if not sol.found or sol.x is None:
+        backend_status = getattr(sol.extras.get("info"), "status", None)
+        notes = "; ".join(str(w.message) for w in caught)
+        return _not_found(problem, pyramid, solver, str(backend_status or notes or "not found"))
+    residual = float(np.linalg.norm(problem.G @ sol.x - problem.wrench))
+    if residual > CHECK_TOL * (1.0 + float(np.linalg.norm(problem.wrench))):  # DAQP "solves" infeasible QPs
+        return _not_found(problem, pyramid, solver, f"returned x with ‖Gx − w‖ = {residual:.3e}")
+    info = {"backend": f"qpsolvers/{solver}", "facets": facets, "approximation": approximation}
+    result = BackendResult(
+        np.asarray(sol.x, float), "optimal", f"qpsolvers/{solver}: solved",
+        int(getattr(sol.extras.get("info"), "iter", 0) or 0), exact_cone=approximation == "inner", info=info,
+    )
+    return pyramid_check(result, problem, pyramid)
