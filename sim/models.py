@@ -229,13 +229,14 @@ def two_finger_ball(radius: float = 0.04, mass: float = 0.1,
                     contacts_deg: tuple[tuple[float, float], ...] = SECTION5_CONTACTS_DEG,
                     settings: ContactSettings | None = None, slide_kp: float = 2000.0,
                     hinge_kp: float = 2.0, pad_half: float = 0.02,
-                    ball_height: float = 0.15) -> HandModel:
+                    ball_height: float = 0.15, initial_depth: float = 2e-4) -> HandModel:
     """Two 6-DOF fingers with flat pads touching a ball at the given contacts.
 
     ``contacts_deg`` are the object contact coordinates α_o = (u, v) in degrees in the
     MLS sphere chart (docs/conventions.md); with ψ = 0 and α_f = 0 as in the paper's
     Section 5, the pad of finger i is the tangent plane at c(u_i, v_i) with its x axis
-    along c_u (g_{l_o l_f} = R_ψ³ with ψ = 0: x_f = x_o, y_f = −y_o, z_f = −z_o).
+    along c_u (g_{l_o l_f} = R_ψ³ with ψ = 0: x_f = x_o, y_f = −y_o, z_f = −z_o), pressed
+    ``initial_depth`` into the ball so that the contact exists from the first step.
     """
     settings = settings or ContactSettings()
     if not radius > 0:
@@ -252,7 +253,7 @@ def two_finger_ball(radius: float = 0.04, mass: float = 0.1,
         u, v = math.radians(u_deg), math.radians(v_deg)
         gauss = sphere_gauss_frame(u, v)
         tip_rotation = np.column_stack([gauss[:, 0], -gauss[:, 1], -gauss[:, 2]])
-        site = root.worldbody.add("site", name=f"mount{index}", pos=centre + sphere_point(radius, u, v))
+        site = root.worldbody.add("site", name=f"mount{index}", pos=centre + sphere_point(radius - initial_depth, u, v))
         name = f"finger{index}"
         site.attach(_flat_finger(name, tip_rotation, pad_half, settings, slide_kp, hinge_kp))
         joints = tuple(f"{name}/{j}" for j in ("slide_x", "slide_y", "slide_z", "hinge_x", "hinge_y", "hinge_z"))
@@ -312,11 +313,12 @@ def _planar_two_link_ik(x: float, z: float, l1: float, l2: float) -> tuple[float
 
 def three_finger_hand(obj: str = "ball", settings: ContactSettings | None = None, kp: float = 20.0,
                       tip_radius: float = 0.01, links: tuple[float, float] = (0.07, 0.06),
-                      object_height: float = 0.15) -> HandModel:
+                      object_height: float = 0.15, initial_depth: float = 2e-4) -> HandModel:
     """A three-fingered articulated hand holding a ball (radius 35 mm) or a box
     (60 × 50 × 50 mm), both 0.1 kg.  Fingers hang from a palm above the object at the
     azimuths ``THREE_FINGER_AZIMUTHS_DEG`` (a thumb opposing two fingers); at the
-    initial state each fingertip touches the object at the height of its centre."""
+    initial state each fingertip touches the object at the height of its centre,
+    ``initial_depth`` deep."""
     settings = settings or ContactSettings(pad_condim=3)
     if obj not in ("ball", "box"):
         raise ValueError(f"obj must be 'ball' or 'box', got {obj!r}")
@@ -332,7 +334,8 @@ def three_finger_hand(obj: str = "ball", settings: ContactSettings | None = None
     fingers, initial = [], {}
     for index, azimuth_deg in enumerate(THREE_FINGER_AZIMUTHS_DEG, start=1):
         azimuth = math.radians(azimuth_deg)
-        tip_centre = _tip_centre(info, np.array([math.cos(azimuth), math.sin(azimuth), 0.0]), tip_radius)
+        tip_centre = _tip_centre(info, np.array([math.cos(azimuth), math.sin(azimuth), 0.0]),
+                                 tip_radius - initial_depth)
         radial = tip_centre / np.linalg.norm(tip_centre)
         mount_rotation = np.column_stack([radial, np.cross([0, 0, 1.0], radial), [0, 0, 1.0]])
         mount_pos = centre + tip_centre + 0.025 * radial + np.array([0, 0, palm_height - object_height])

@@ -1,0 +1,325 @@
+"""The scenarios: the paper's Section 5 experiment and the three-finger demonstration.
+
+Each scenario builds a hand (:mod:`sim.models`), wires the CoSAM² pipeline of
+:mod:`motion` to it with the selected ``grasp_forces`` method as the Grasping Force
+Generator, runs it in closed loop (:mod:`sim.loop`) and reduces the log to the time
+series of Figures 6–8 and the pass-bar metrics.
+
+Section 5 (paper): two flat fingertips, initial contacts α_o1 = (8°, 90°), α_o2 =
+(6°, −90°) (ψ = 0, α_f = 0; the MLS sphere chart, ../shared/notes/cosam2-math.md §5),
+the ball translated 100 mm along z, compliance on the fingertip normal only,
+K_c[2][2] = 0.02 (m/s)/N — read as a fingertip velocity per newton of force error, the
+paper's units not being stated — and λ = 0.1 /s in eq. (7).  The grasp quality is
+eq. (8), f = ‖p₂ − p₁‖², maximal (4ρ²) at an antipodal grasp.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from motion.compliance import ComplianceMotionController, section5_gain
+from motion.contact_kinematics import force_frame
+from motion.coordinated import CoordinatedMotionGenerator
+from motion.forces import GraspForceGenerator
+from motion.kinematics import DLSInverseKinematics, limited_dls_rates
+from motion.object_motion import StraightLineMotion, WaypointMotion
+from motion.pipeline import CoSAM2Pipeline, sensed_contacts
+from motion.rigid import exp_so3, log_so3
+from motion.types import SensedState
+from sim.loop import ClosedLoop, LoopConfig, RunLog
+from sim.models import HandModel, three_finger_hand, two_finger_ball
+from sim.sensing import SensorNoise, fingertip_surface, object_surface
+
+SCENARIOS = ("section-5", "three-finger")
+LAWS = ("coordinated", "individual")
+
+
+def force_methods() -> tuple[str, ...]:
+    """The Grasping Force Generator methods ``grasp_forces`` offers."""
+    from grasp_forces import available_methods
+
+    return tuple(sorted(available_methods()))
+
+
+def default_method(scenario: str) -> str:
+    """``socp`` for Section 5; ``bhm`` (the paper's gradient flow) for the three-finger
+    hand when grasp_forces provides it, else ``socp``."""
+    return "bhm" if scenario == "three-finger" and "bhm" in force_methods() else "socp"
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One run.  Lengths m, times s, angles as named.
+
+    lift: translation along +z; rotation_deg: rotation about the vertical axis;
+    move_time: duration of the quintic move (then held); k_normal: K_c gain,
+    (m/s)/N; friction_margin: the force solver's μ as a fraction of the simulator's
+    (forces optimal for μ_solver lie strictly inside the true cone); feedback_gain:
+    object-pose feedback k_p (1/s) of the Object Motion Generator; transient_s: time
+    after release excluded from the force-tracking metric.
+    """
+
+    scenario: str = "section-5"
+    method: str = "socp"
+    law: str = "coordinated"
+    lam: float = 0.1
+    duration: float = 10.0
+    lift: float = 0.1
+    rotation_deg: float = 0.0
+    move_time: float = 5.0
+    k_normal: float = 0.02
+    friction_margin: float = 0.5
+    feedback_gain: float = 2.0
+    control_rate_hz: float = 500.0
+    transient_s: float = 1.0
+    noise: SensorNoise = field(default_factory=SensorNoise)
+    latency: int = 0
+
+    def __post_init__(self) -> None:
+        if self.scenario not in SCENARIOS:
+            raise ValueError(f"scenario must be one of {SCENARIOS}, got {self.scenario!r}")
+        methods = force_methods()
+        if self.method not in methods:
+            raise ValueError(f"method must be one of {list(methods)}, got {self.method!r}")
+        if self.law not in LAWS:
+            raise ValueError(f"law must be one of {LAWS}, got {self.law!r}")
+        for name in ("duration", "move_time", "control_rate_hz"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value}")
+        if not (math.isfinite(self.lam) and self.lam >= 0):
+            raise ValueError(f"lam must be a non-negative number, got {self.lam}")
+        if not 0 < self.friction_margin <= 1:
+            raise ValueError(f"friction_margin must be in (0, 1], got {self.friction_margin}")
+        if not self.k_normal > 0:
+            raise ValueError(f"k_normal must be positive, got {self.k_normal}")
+
+    @classmethod
+    def section5(cls, **changes) -> "ExperimentConfig":
+        return cls(**changes)
+
+    @classmethod
+    def three_finger(cls, **changes) -> "ExperimentConfig":
+        base = dict(scenario="three-finger", method=default_method("three-finger"), law="individual",
+                    lam=0.0, duration=6.0, lift=0.05, rotation_deg=30.0, move_time=4.0, k_normal=0.02)
+        base.update(changes)
+        return cls(**base)
+
+
+class TranslationalIK:
+    """Inverse kinematics for a finger with fewer than 6 joints (the three-finger hand):
+    limited DLS on the translational rows of the body Jacobian only, so the fingertip
+    point velocity is realised exactly and the (unreachable) rest of the twist is left
+    to the joints' kinematics.  With the individual law resolved in joint space the
+    commanded twist lies in range(J) and this is exact (motion's DLS weighs v and ω
+    alike, which for a 3-joint finger trades the contact velocity against rotation)."""
+
+    def __init__(self, lower, upper, damping: float = 1e-3):
+        self.lower, self.upper, self.damping = list(lower), list(upper), float(damping)
+
+    def jacobian(self, finger: int, theta) -> np.ndarray:
+        raise ValueError("the simulator supplies every Jacobian")
+
+    def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
+        theta = np.asarray(theta, dtype=float)
+        lo, hi = self.lower[finger], self.upper[finger]
+        rates = limited_dls_rates(np.asarray(jacobian)[:3], np.asarray(twist)[:3], theta, lo, hi, dt, self.damping)
+        return np.clip(theta + rates * dt, lo, hi), rates
+
+
+def _joint_limits(hand: HandModel) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    physics = hand.physics()
+    lower, upper = [], []
+    for finger in hand.fingers:
+        ranges = np.array([physics.named.model.jnt_range[j] for j in finger.joints])
+        lower.append(ranges[:, 0])
+        upper.append(ranges[:, 1])
+    return lower, upper
+
+
+@dataclass
+class Scenario:
+    """A hand, its pipeline and the acquisition controller, ready to run."""
+
+    hand: HandModel
+    pipeline: CoSAM2Pipeline
+    config: ExperimentConfig
+    target_pose: np.ndarray  # the final commanded object pose g_po^d (4×4)
+    contact_model: str
+
+    def acquire(self, sensed: SensedState, dt: float) -> list[np.ndarray]:
+        """Grasp acquisition on the weld: eq. (22) with V^d = 0, i.e. only the compliance
+        term drives the fingers towards the optimal grasping forces."""
+        p = self.pipeline
+        contacts = sensed_contacts(p.object_surface, p.fingertip_surfaces, sensed)
+        target = p.object_motion.target(sensed.time, sensed.g_po)
+        forces = p.force_generator.forces(contacts, target.wrench)
+        twists = p.compliance.twists([np.zeros(6)] * len(contacts), forces.fingertip_wrenches,
+                                     [f.wrench for f in sensed.fingers])
+        return [p.ik.joint_step(i, f.theta, V, f.jacobian, dt)[1] * dt
+                for i, (f, V) in enumerate(zip(sensed.fingers, twists))]
+
+
+def build(config: ExperimentConfig) -> Scenario:
+    """Hand + pipeline for ``config`` (Figure 1's modules, motion's defaults)."""
+    if config.scenario == "section-5":
+        hand = two_finger_ball()
+        model, gains = "sf", section5_gain(config.k_normal)
+        resolution = "fingertip"
+        ik = DLSInverseKinematics(None, 1e-4, *_joint_limits(hand))
+    else:
+        hand = three_finger_hand("ball")
+        # Point contacts with friction on hemispherical tips: 3 joints realise the
+        # contact constraint Bᵀ V = 0 of eq. (4) exactly; compliance on the whole
+        # fingertip force, since z_f is not the contact normal on a round tip.
+        model, gains = "pcwf", np.diag([config.k_normal] * 3 + [0.0] * 3)
+        resolution = "joint"
+        ik = TranslationalIK(*_joint_limits(hand))
+    obj = object_surface(hand)
+    tips = [fingertip_surface(f.tip_shape, f.tip_radius) for f in hand.fingers]
+    settings = hand.settings
+    mu = config.friction_margin * settings.friction
+    torsional = config.friction_margin * settings.torsional_friction if model == "sf" else None
+    start = np.eye(4)
+    start[:3, 3] = hand.obj.initial_position
+    target = start.copy()
+    target[:3, 3] += (0.0, 0.0, config.lift)
+    target[:3, :3] = exp_so3(np.array([0.0, 0.0, math.radians(config.rotation_deg)]))
+    common = dict(gain=config.feedback_gain, mass=hand.obj.mass)
+    if config.rotation_deg == 0.0:
+        motion = StraightLineMotion((0.0, 0.0, config.lift), config.move_time, start_pose=start, **common)
+    else:
+        motion = WaypointMotion([0.0, config.move_time], [start, target], **common)
+    coordinator = CoordinatedMotionGenerator(obj, tips, law=config.law, lam=config.lam, model=model,
+                                             resolution=resolution)
+    forces = GraspForceGenerator(obj, tips, mu=mu, model=model, torsional_mu=torsional, method=config.method)
+    pipeline = CoSAM2Pipeline(obj, tips, motion, coordinator, forces, ComplianceMotionController(gains), ik)
+    return Scenario(hand=hand, pipeline=pipeline, config=config, target_pose=target, contact_model=model)
+
+
+def run(config: ExperimentConfig, progress=None) -> tuple[Scenario, RunLog]:
+    """Build and run one scenario; ``progress(dt)`` is called every control tick."""
+    scenario = build(config)
+    loop = ClosedLoop(scenario.hand, scenario.pipeline,
+                      LoopConfig(control_rate_hz=config.control_rate_hz, noise=config.noise,
+                                 latency=config.latency),
+                      acquire=scenario.acquire)
+    return scenario, loop.run(config.duration, progress)
+
+
+# Reduction to time series and metrics ----------------------------------------------
+
+
+def _measured_contact_forces(scenario: Scenario, tick) -> list[np.ndarray]:
+    """x_i^m: the measured force on the object in the contact frame C_i of the sensed
+    contact (f_t1, f_t2, f_n[, m_n]) — Figure 8's 'measured grasping forces'."""
+    obj = scenario.pipeline.object_surface
+    R_po = tick.truth.g_po[:3, :3]
+    out = []
+    for eta, finger in zip(tick.command.contacts, tick.truth.fingers):
+        R_pc = R_po @ force_frame(obj, eta)[:3, :3]
+        f = R_pc.T @ finger.contact.force
+        m_n = (R_pc.T @ finger.contact.torque)[2]
+        out.append(np.append(f, m_n) if scenario.contact_model == "sf" else f)
+    return out
+
+
+def time_series(scenario: Scenario, log: RunLog) -> dict[str, np.ndarray]:
+    """Per-tick arrays (index 0 = tick, then finger/component axes where present)."""
+    ticks = log.ticks
+    if not ticks:
+        return {"time": np.zeros(0)}
+    mu = scenario.hand.settings.friction
+    mu_t = scenario.hand.settings.torsional_friction
+    t = np.array([k.time for k in ticks])
+    position = np.array([k.truth.g_po[:3, 3] for k in ticks])
+    target = np.array([k.command.object_target.pose[:3, 3] for k in ticks])
+    rotation_error = np.array([math.degrees(np.linalg.norm(log_so3(k.command.object_target.pose[:3, :3].T
+                                                                    @ k.truth.g_po[:3, :3]))) for k in ticks])
+    alpha_o = np.array([[c.alpha_o for c in k.command.contacts] for k in ticks])
+    alpha_f = np.array([[c.alpha_f for c in k.command.contacts] for k in ticks])
+    psi = np.array([[c.psi for c in k.command.contacts] for k in ticks])
+    x_desired = np.array([[np.asarray(x) for x in k.command.forces.contact_forces] for k in ticks])
+    x_measured = np.array([_measured_contact_forces(scenario, k) for k in ticks])
+    F_desired = np.array([k.command.forces.fingertip_wrenches for k in ticks])
+    F_measured = np.array([[np.concatenate([f.g_pf[:3, :3].T @ f.contact.force, np.zeros(3)])
+                            for f in k.truth.fingers] for k in ticks])
+    f_n = np.array([[f.contact.normal_force for f in k.truth.fingers] for k in ticks])
+    f_t = np.array([[f.contact.tangential_force for f in k.truth.fingers] for k in ticks])
+    m_n = np.array([[abs(f.contact.torque @ f.contact.normal) for f in k.truth.fingers] for k in ticks])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        friction_ratio = np.where(f_n > 0, f_t / (mu * f_n), np.inf)
+        cone_ratio = np.where(f_n > 0, np.sqrt((f_t / mu) ** 2 + (m_n / mu_t) ** 2) / f_n, np.inf) \
+            if scenario.contact_model == "sf" else friction_ratio
+    slip_speed = np.array([k.slip_speed for k in ticks])
+    slip = np.cumsum(slip_speed, axis=0) * log.control_dt
+    normals = np.array([[f.contact.normal for f in k.truth.fingers] for k in ticks])
+    series = dict(time=t, object_position=position, target_position=target,
+                  object_position_error=np.linalg.norm(position - target, axis=1),
+                  object_rotation_error_deg=rotation_error,
+                  quality=np.array([k.command.quality for k in ticks]),
+                  alpha_o=alpha_o, alpha_f=alpha_f, psi=psi, x_desired=x_desired, x_measured=x_measured,
+                  force_desired_tip=F_desired[:, :, :3], force_measured_tip=F_measured[:, :, :3],
+                  normal_force=f_n, tangential_force=f_t, friction_ratio=friction_ratio,
+                  cone_ratio=cone_ratio, slip=slip, solver_success=np.array([k.command.forces.success
+                                                                              for k in ticks]))
+    if len(scenario.hand.fingers) == 2:
+        cosine = np.clip(-np.einsum("ij,ij->i", normals[:, 0], normals[:, 1]), -1.0, 1.0)
+        series["antipodal_error_deg"] = np.degrees(np.arccos(cosine))
+    return series
+
+
+def force_tracking_error(series: dict[str, np.ndarray], transient_s: float) -> tuple[float, float]:
+    """(max, RMS) over t ≥ transient_s and fingers of ‖f_i^m − f_i^d‖ / ‖f_i^d‖ (the
+    contact force vector in the fingertip frame)."""
+    keep = series["time"] >= transient_s
+    if not keep.any():
+        return math.nan, math.nan
+    d, m = series["force_desired_tip"][keep], series["force_measured_tip"][keep]
+    rel = np.linalg.norm(m - d, axis=2) / np.linalg.norm(d, axis=2)
+    return float(np.max(rel)), float(np.sqrt(np.mean(rel ** 2)))
+
+
+def summary(scenario: Scenario, log: RunLog, series: dict[str, np.ndarray]) -> dict:
+    """The pass-bar metrics of issue 5 (docs/simulation.md lists every key)."""
+    config = scenario.config
+    final_pos = series["object_position"][-1] if len(series["time"]) else np.full(3, np.nan)
+    goal = scenario.target_pose
+    track_max, track_rms = force_tracking_error(series, config.transient_s)
+    out = dict(
+        scenario=config.scenario, method=config.method, law=config.law, lam=config.lam,
+        duration_s=config.duration, simulated_s=float(series["time"][-1] + log.control_dt) if len(series["time"]) else 0.0,
+        control_rate_hz=1.0 / log.control_dt, physics_timestep_s=log.timestep,
+        dropped=bool(log.dropped), drop_reason=log.drop_reason or None, drop_time_s=log.drop_time,
+        object_position_error_final_m=float(np.linalg.norm(final_pos - goal[:3, 3])),
+        object_lift_final_m=float(final_pos[2] - scenario.hand.obj.initial_position[2]),
+        object_rotation_error_final_deg=float(series["object_rotation_error_deg"][-1]) if len(series["time"]) else None,
+        antipodal_error_initial_deg=None, antipodal_error_final_deg=None,
+        force_tracking_error_rel=track_max, force_tracking_error_rel_rms=track_rms,
+        force_tracking_after_s=config.transient_s,
+        max_friction_ratio=float(np.max(series["friction_ratio"])) if len(series["time"]) else None,
+        max_cone_ratio=float(np.max(series["cone_ratio"])) if len(series["time"]) else None,
+        max_slip_m=float(np.max(series["slip"][-1])) if len(series["time"]) else None,
+        quality_initial=float(series["quality"][0]) if len(series["time"]) else None,
+        quality_final=float(series["quality"][-1]) if len(series["time"]) else None,
+        contacts_final_deg=np.degrees(series["alpha_o"][-1]).round(4).tolist() if len(series["time"]) else None,
+        solver_failures=int(np.sum(~series["solver_success"])) if len(series["time"]) else 0,
+        friction_mu=scenario.hand.settings.friction, solver_mu=config.friction_margin * scenario.hand.settings.friction,
+        k_normal=config.k_normal, config=_plain(asdict(config)),
+    )
+    if "antipodal_error_deg" in series and len(series["time"]):
+        out["antipodal_error_initial_deg"] = float(series["antipodal_error_deg"][0])
+        out["antipodal_error_final_deg"] = float(series["antipodal_error_deg"][-1])
+        out["quality_optimal"] = 4 * scenario.hand.obj.size[0] ** 2
+    return out
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
