@@ -118,12 +118,12 @@ def solve(
         Never "optimal" unless x satisfies G x = w and the cones to
         :data:`CHECK_TOL` · (1 + ‖w‖), checked here independently of the backend.
     """
-    start = time.perf_counter()
     if not isinstance(grasp, Grasp):
         raise ValueError(f"grasp: expected a Grasp, got {type(grasp).__name__}")
     if not isinstance(method, str):
         raise ValueError(f"method: expected a method name, got {method!r}")
-    info = get_method(method)
+    info = get_method(method)  # the first call imports the backends: not part of solve_time
+    start = time.perf_counter()
     objective = info.default_objective if objective is None else objective
     _check_problem(info, grasp, objective, options)
     if weights is not None and objective != "min_norm":
