@@ -1,0 +1,115 @@
+"""The individual and coordinated laws: no slip, Example 2.1, Section 5, quality gradients."""
+
+import numpy as np
+import pytest
+
+from motion.contact_kinematics import contact_velocity
+from motion.coordinated import CoordinatedMotionGenerator
+from motion.quality import CallableQuality, ContactDistanceQuality, GraspMapQuality
+from motion.rolling_sim import make_scenario, simulate
+from motion.surfaces import Cylinder, Ellipsoid, Plane, Sphere
+from motion.types import ContactCoordinates
+
+RNG = np.random.default_rng(7)
+
+GEOMETRIES = [
+    (Sphere(0.05), [Plane(), Plane()]),
+    (Sphere(0.05), [Sphere(0.01), Sphere(0.02)]),
+    (Ellipsoid(0.05, 0.07, 0.04), [Cylinder(0.01), Sphere(0.015), Plane()]),
+]
+
+
+@pytest.mark.parametrize("law, resolution", [("coordinated", "fingertip"), ("individual", "contact"),
+                                             ("individual", "fingertip"), ("individual", "joint")])
+@pytest.mark.parametrize("model", ["sf", "pcwf"])
+@pytest.mark.parametrize("obj, fingers", GEOMETRIES, ids=["ball-flat", "ball-spherical", "ellipsoid-mixed"])
+def test_no_slip(obj, fingers, model, law, resolution):
+    cmg = CoordinatedMotionGenerator(obj, fingers, law=law, lam=0.3, model=model, resolution=resolution)
+    for _ in range(3):
+        contacts = [ContactCoordinates(alpha_f=RNG.uniform(-0.2, 0.2, 2) * (0.01 if isinstance(f, Plane) else 1),
+                                       alpha_o=[RNG.uniform(-1, 1), RNG.uniform(-3, 3)], psi=RNG.uniform(-3, 3))
+                    for f in fingers]
+        V_po = RNG.normal(size=6) * [0.05, 0.05, 0.05, 1, 1, 1]
+        jac = [RNG.normal(size=(6, 7)) for _ in fingers]
+        out = cmg.fingertip_twists(V_po, contacts, jac)
+        for fin, eta, V, a_dot in zip(fingers, contacts, out.fingertip_twists, out.alpha_o_dot):
+            rel = contact_velocity(obj, fin, eta, V_po, V)
+            assert np.linalg.norm(rel[:3]) < 1e-9
+            if model == "sf":
+                assert abs(rel[5]) < 1e-9
+        if law == "coordinated":
+            grads = cmg.quality.gradient([c.alpha_o for c in contacts])
+            for g, a_dot in zip(grads, out.alpha_o_dot):
+                np.testing.assert_allclose(a_dot, 0.3 * g, atol=1e-15)
+
+
+def test_distance_quality_gradient_is_eq_8():
+    ball = Sphere(0.3)
+    q = ContactDistanceQuality(ball)
+    a = [np.array([0.2, 1.0]), np.array([-0.4, -1.5])]
+    f = lambda al: np.sum((ball.point(al[1]) - ball.point(al[0])) ** 2)
+    numeric = CallableQuality(ball, f)
+    for d_exact, d_num in zip(q.partials(a), numeric.partials(a)):
+        np.testing.assert_allclose(d_exact, d_num, atol=1e-8)
+    # Riemannian gradient M⁻²∂fᵀ: for a ball it does not depend on the radius (notes §1).
+    g1 = q.gradient(a)
+    g2 = ContactDistanceQuality(Sphere(2.0)).gradient(a)
+    np.testing.assert_allclose(np.concatenate(g1), np.concatenate(g2), atol=1e-12)
+    assert abs(q.value([[0.0, 0.5], [0.0, 0.5 - np.pi]]) - 4 * 0.3**2) < 1e-15
+
+
+def test_grasp_map_quality_improves_along_its_gradient():
+    ball = Sphere(0.05)
+    q = GraspMapQuality(ball, length=0.05)
+    alphas = [np.array([0.3, 0.2]), np.array([-0.2, 2.0]), np.array([0.1, -2.2])]
+    f0 = q.value(alphas)
+    step = [a + 1e-3 * g for a, g in zip(alphas, q.gradient(alphas))]
+    assert q.value(step) > f0
+
+
+def _run(name, law, duration=None, lam=None):
+    return simulate(make_scenario(name, law, lam=lam, duration=duration))
+
+
+def test_example_2_1_individual_degrades_coordinated_does_not():
+    ind = _run("example-2.1", "individual")
+    coo = _run("example-2.1", "coordinated")
+    assert ind.quality[-1] < ind.quality[0] - 0.1          # 4.0 → ≈3.54 (notes §3)
+    assert np.all(np.diff(ind.quality) <= 1e-9)            # monotone degradation
+    assert np.all(coo.quality >= coo.quality[0] - 1e-9)
+    for r in (ind, coo):
+        assert r.slip.max() < 1e-9 and r.spin.max() < 1e-9
+        assert np.abs(r.gap).max() < 1e-4
+
+
+def test_example_2_2_coordinated_improves_from_a_non_antipodal_grasp():
+    r = _run("example-2.2", "coordinated", duration=1.5)
+    assert r.quality[0] < 3.8 and r.quality[-1] > 4.0 - 1e-4
+    assert np.all(np.diff(r.quality) >= -1e-9)
+
+
+def test_section_5_coordinated_converges_to_antipodal():
+    r = _run("section-5", "coordinated", duration=10.0)
+    rho = 0.05
+    np.testing.assert_allclose(np.degrees(r.alpha_o[0]), [[8, 90], [6, -90]], atol=1e-9)
+    u1, u2 = np.degrees(r.alpha_o[-1, :, 0])
+    # Antipodal on the ball ⇔ u_1 + u_2 = 0 with v_1 − v_2 = 180°; u_1 − u_2 = 2° is preserved.
+    assert abs(u1 + u2) < 0.5
+    assert abs((u1 - u2) - 2.0) < 1e-3
+    np.testing.assert_allclose(np.degrees(r.alpha_o[-1, :, 1]), [90, -90], atol=1e-6)
+    assert abs(r.quality[-1] - 4 * rho**2) < 1e-4 * 4 * rho**2
+    assert r.quality[0] < 0.99 * 4 * rho**2
+    # The object follows the 100 mm translation along z, without rotating.
+    np.testing.assert_allclose(r.g_po[-1, :3, 3] - r.g_po[0, :3, 3], [0, 0, 0.1], atol=1e-6)
+    np.testing.assert_allclose(r.g_po[-1, :3, :3], np.eye(3), atol=1e-12)
+    assert r.slip.max() < 1e-9 and np.abs(r.gap).max() < 1e-6
+    # Rolled arc on the plates: α_f = −(rolled angle)·ρ along x_f (notes §5).
+    np.testing.assert_allclose(r.alpha_f[-1, :, 1], 0.0, atol=1e-9)
+    np.testing.assert_allclose(r.alpha_f[-1, :, 0], rho * np.radians([u1 - 8, u2 - 6]), atol=1e-6)
+
+
+def test_section_5_individual_leaves_contacts_where_they_started():
+    r = _run("section-5", "individual", duration=10.0)
+    np.testing.assert_allclose(np.degrees(r.alpha_o[-1]), [[8, 90], [6, -90]], atol=1e-6)
+    assert abs(r.quality[-1] - r.quality[0]) < 1e-12
+    np.testing.assert_allclose(r.g_po[-1, :3, 3], [0, 0, 0.1], atol=1e-6)
