@@ -31,14 +31,15 @@ def _prepare_out(out: str) -> str:
     its nearest existing ancestor, where they are written first (a failure leaves nothing
     half-written, and no directory is created before the run succeeds)."""
     out = os.path.abspath(out)
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise ValueError(f"--out {out!r} exists and is not a directory")
-    parent = os.path.dirname(out)
-    existing = parent
-    while not os.path.isdir(existing):
+    existing = out
+    while not os.path.exists(existing):
         existing = os.path.dirname(existing)
-    if not os.access(existing, os.W_OK | os.X_OK) or (os.path.isdir(out) and not os.access(out, os.W_OK)):
+    if not os.path.isdir(existing):
+        raise ValueError(f"--out {out!r}: {existing!r} is not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
         raise ValueError(f"--out {out!r} is not writable")
+    if existing == out:
+        existing = os.path.dirname(out)
     try:
         return tempfile.mkdtemp(prefix=".cosam-rolling-", dir=existing)
     except OSError as exc:
