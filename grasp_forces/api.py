@@ -135,8 +135,16 @@ def solve(
         _weights(weights, grasp.m),
         _warm_start(warm_start, grasp.m),
     )
+    unreachable = grasp.unreachable(problem.wrench)
     try:
-        result = info.func(problem, **options)
+        if unreachable > CHECK_TOL * (1.0 + float(np.linalg.norm(problem.wrench))):
+            # No x at all gives G x = w; conic solvers stall on such inconsistent, rank-deficient
+            # equalities (Clarabel runs to max_iter), so decide it here.
+            result = BackendResult(
+                np.full(grasp.m, np.nan), "infeasible", f"wrench not in the range of G: ‖(I − GG⁺)w‖ = {unreachable:.3e}"
+            )
+        else:
+            result = info.func(problem, **options)
     except ValueError:
         raise
     except Exception as exc:  # a backend's own failure is reported, never swallowed silently

@@ -65,6 +65,18 @@ class Grasp:
     def _grasp_map(self) -> np.ndarray:
         return np.hstack([c.grasp_map() for c in self.contacts])
 
+    @cached_property
+    def _wrench_complement(self) -> np.ndarray:
+        """Orthonormal basis (rows) of range(G)^⊥: the wrenches no contact forces can apply."""
+        U, s, _ = np.linalg.svd(self._grasp_map)
+        rank = int((s > 1e-10 * max(s[0], 1.0)).sum()) if len(s) else 0
+        return U[:, rank:].T
+
+    def unreachable(self, wrench: np.ndarray) -> float:
+        """‖(I − G G⁺) w‖: the part of ``wrench`` outside range(G) (0 for a rank-6 G)."""
+        N = self._wrench_complement
+        return float(np.linalg.norm(N @ wrench)) if len(N) else 0.0
+
     # --- forces --------------------------------------------------------------------
     @cached_property
     def _force_maps(self) -> tuple[np.ndarray, np.ndarray]:

@@ -6,9 +6,13 @@ q = 0. Only ``"min_norm"`` is offered: with P = 0 it would be the LP of ``"lp"``
 which HiGHS solves exactly while first-order QP solvers (OSQP) converge slowly on it.
 
 OSQP is the default. Its default tolerances (1e-3) are far too loose for the
-library's residual check, so ``tol`` (1e-9) is passed as each backend's own
-absolute/relative tolerances and OSQP also polishes. Backends that accept a primal
-start (``initvals``) get ``problem.warm_start``.
+library's residual check, so ``tol`` (1e-7) is passed as each backend's own
+absolute/relative tolerances and OSQP also polishes; an OSQP result "solved
+inaccurate" is kept only if it passes the residual and pyramid checks. OSQP is a
+first-order method: on badly conditioned grasps (mixed N and N·m scales, degenerate
+pyramid vertices) it can hit ``max_iter``, reported as such; the active-set DAQP
+(``solver="daqp"``) and the interior-point Clarabel solved every case of the test set. Backends that
+accept a primal start (``initvals``) get ``problem.warm_start``.
 """
 
 from __future__ import annotations
@@ -59,6 +63,12 @@ def _not_found(problem: ForceProblem, pyramid: Pyramid, solver: str, backend_sta
     return BackendResult(nan, status, f"qpsolvers/{solver}: no solution on a feasible problem ({backend_status})")
 
 
+def _usable_inaccurate(backend_status: str, x) -> bool:
+    """OSQP's "solved inaccurate": keep its x and let the residual and pyramid checks decide."""
+    status = backend_status.lower()
+    return "solved inaccurate" in status and bool(np.all(np.isfinite(x)))
+
+
 @register_method(
     "qp",
     models={"fp", "pcwf", "sf"},
@@ -72,7 +82,7 @@ def solve_qp(
     solver: str = "osqp",
     facets: int = 8,
     approximation: str = "inner",
-    tol: float = 1e-9,
+    tol: float = 1e-7,
     max_iter: int = 20000,
     solver_options: dict | None = None,
     verbose: bool = False,
@@ -98,16 +108,15 @@ def solve_qp(
     with warnings.catch_warnings(record=True) as caught:  # qpsolvers warns on failure; we report it
         warnings.simplefilter("always")
         sol = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, verbose=verbose, **options)
-    if not sol.found or sol.x is None:
-        backend_status = getattr(sol.extras.get("info"), "status", None)
-        notes = "; ".join(str(w.message) for w in caught)
-        return _not_found(problem, pyramid, solver, str(backend_status or notes or "not found"))
+    backend_status = str(getattr(sol.extras.get("info"), "status", None) or "; ".join(str(w.message) for w in caught))
+    if sol.x is None or not (sol.found or _usable_inaccurate(backend_status, sol.x)):
+        return _not_found(problem, pyramid, solver, backend_status or "not found")
     residual = float(np.linalg.norm(problem.G @ sol.x - problem.wrench))
     if residual > CHECK_TOL * (1.0 + float(np.linalg.norm(problem.wrench))):  # DAQP "solves" infeasible QPs
         return _not_found(problem, pyramid, solver, f"returned x with ‖Gx − w‖ = {residual:.3e}")
     info = {"backend": f"qpsolvers/{solver}", "facets": facets, "approximation": approximation}
     result = BackendResult(
-        np.asarray(sol.x, float), "optimal", f"qpsolvers/{solver}: solved",
+        np.asarray(sol.x, float), "optimal", f"qpsolvers/{solver}: {backend_status or 'solved'}",
         int(getattr(sol.extras.get("info"), "iter", 0) or 0), exact_cone=approximation == "inner", info=info,
     )
     return pyramid_check(result, problem, pyramid)
