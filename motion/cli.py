@@ -19,8 +19,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "law (no physics) and write summary.json, sequence.png and contacts.png.")
     p.add_argument("--scenario", required=True, help="example-2.1, example-2.2 or section-5")
     p.add_argument("--law", default="coordinated", help="coordinated (default) or individual")
-    p.add_argument("--lam", type=float, default=None, help="step size λ of eq. (7), 1/s (scenario default)")
-    p.add_argument("--duration", type=float, default=None, help="simulated time, s (scenario default)")
+    p.add_argument("--lam", default=None, help="step size λ of eq. (7), 1/s (scenario default)")
+    p.add_argument("--duration", default=None, help="simulated time, s (scenario default)")
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.set_defaults(func=run)
     return p
@@ -28,7 +28,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def _prepare_out(out: str) -> str:
     """Check that ``out`` can receive the outputs; return a fresh temporary directory in
-    its nearest existing ancestor, where they are written first (a failure leaves nothing
+    it or its nearest existing ancestor, where they are written first (a failure leaves nothing
     half-written, and no directory is created before the run succeeds)."""
     out = os.path.abspath(out)
     existing = out
@@ -38,19 +38,28 @@ def _prepare_out(out: str) -> str:
         raise ValueError(f"--out {out!r}: {existing!r} is not a directory")
     if not os.access(existing, os.W_OK | os.X_OK):
         raise ValueError(f"--out {out!r} is not writable")
-    if existing == out:
-        existing = os.path.dirname(out)
     try:
         return tempfile.mkdtemp(prefix=".cosam-rolling-", dir=existing)
     except OSError as exc:
         raise ValueError(f"--out {out!r} is not writable ({exc.strerror})") from exc
 
 
+def _number(text, flag: str) -> float | None:
+    """A float option parsed here, so that a bad value is a one-line error."""
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"{flag} must be a number, got {text!r}") from None
+
+
 def run(args) -> int:
     """Simulate, then move the outputs into ``args.out``; returns the exit code."""
     from motion.rolling_sim import make_scenario, simulate
 
-    scenario = make_scenario(args.scenario, args.law, args.lam, args.duration)
+    scenario = make_scenario(args.scenario, args.law, _number(args.lam, "--lam"),
+                             _number(args.duration, "--duration"))
     tmp = _prepare_out(args.out)
     try:
         import matplotlib

@@ -12,7 +12,7 @@ from typing import Sequence
 import numpy as np
 
 from motion.contact_kinematics import finger_contact_frame, wrench_basis
-from motion.rigid import adjoint, inverse
+from motion.rigid import inverse, wrench_transform
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates
 
@@ -24,7 +24,7 @@ def fingertip_wrench(finger: Surface, eta: ContactCoordinates, x, model: str) ->
     x = np.asarray(x, dtype=float)
     if x.shape != (B.shape[1],):
         raise ValueError(f"x must have {B.shape[1]} components for model {model!r}, got {x.shape}")
-    return adjoint(inverse(finger_contact_frame(finger, eta))).T @ (B @ x)
+    return wrench_transform(inverse(finger_contact_frame(finger, eta))) @ (B @ x)
 
 
 def section5_gain(k_normal: float = 0.02) -> np.ndarray:

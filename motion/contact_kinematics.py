@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from motion.rigid import adjoint, inverse, pose
+from motion.rigid import adjoint, inverse, pose, relative_body_velocity
 from motion.surfaces import Plane, Sphere, Surface
 from motion.types import ContactCoordinates
 
@@ -142,8 +142,7 @@ def contact_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, V_p
     """V_{l_o l_f} (in L_f) implied by the body velocities V_po (in O) and V_pf (in F), with
     the contact frames frozen to their bodies: V_{l_o l_f} = Ad_{g_{l_f f}}(V_pf − Ad_{g_{fo}} V_po)
     (notes §3, step 5).  Rolling without slip ⇔ its translation (and, for SF, ω_z) vanish."""
-    g_of = finger_in_object(obj, finger, eta)
-    V_of = np.asarray(V_pf, dtype=float) - adjoint(inverse(g_of)) @ np.asarray(V_po, dtype=float)
+    V_of = relative_body_velocity(finger_in_object(obj, finger, eta), V_po, V_pf)
     return adjoint(inverse(finger_contact_frame(finger, eta))) @ V_of
 
 

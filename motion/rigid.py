@@ -173,11 +173,6 @@ def spatial_velocity(g, g_dot) -> np.ndarray:
     return twist_vee(np.asarray(g_dot, dtype=float) @ inverse(g))
 
 
-def body_to_spatial(g, V_body) -> np.ndarray:
-    """V^s = Ad_g V^b (MLS eq. 2.56)."""
-    return adjoint(g) @ _vector(V_body, 6, "V_body")
-
-
 def relative_body_velocity(g_ab, V_a, V_b) -> np.ndarray:
     """Body velocity of b relative to a, V^b_{ab}, from the body velocities V_a = V^b_{pa}
     and V_b = V^b_{pb} of both frames relative to a common frame p:

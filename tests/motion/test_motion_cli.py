@@ -28,6 +28,8 @@ def test_rolling_writes_summary_and_plots(tmp_path):
     (["--scenario", "section-5", "--law", "telepathic"], "law"),
     (["--scenario", "section-5", "--duration", "0"], "duration"),
     (["--scenario", "section-5", "--duration", "-2"], "duration"),
+    (["--scenario", "section-5", "--duration", "long"], "duration"),
+    (["--scenario", "section-5", "--lam", "nan"], "lam"),
 ])
 def test_bad_arguments_give_one_line_and_write_nothing(tmp_path, capsys, args, message):
     out = tmp_path / "out"

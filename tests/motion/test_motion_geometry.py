@@ -8,7 +8,8 @@ from scipy.linalg import expm
 from motion.contact_kinematics import (contact_from_tactile, finger_contact_frame, finger_in_object, locate_contact,
                                        montana, rolling_operator, object_contact_frame, finger_to_object_contact,
                                        contact_velocity)
-from motion.rigid import (adjoint, body_velocity, exp_se3, exp_so3, inverse, log_se3, log_so3, twist_hat)
+from motion.rigid import (adjoint, body_velocity, exp_se3, exp_so3, inverse, log_se3, log_so3,
+                          relative_body_velocity, spatial_velocity, twist_hat)
 from motion.surfaces import Cylinder, Ellipsoid, Plane, Sphere
 from motion.types import ContactCoordinates
 
@@ -114,6 +115,12 @@ def test_rigid_body_math():
         h = 1e-6
         g_dot = (expm(twist_hat(xi) * (1 + h)) - expm(twist_hat(xi) * (1 - h))) / (2 * h)
         np.testing.assert_allclose(body_velocity(g, g_dot), xi, atol=1e-7)
+        np.testing.assert_allclose(spatial_velocity(g, g_dot), xi, atol=1e-7)  # e^{ξ̂t}: V^s = V^b = ξ
+        # Frames a, b on one rigid body (g_ab fixed) have zero relative velocity.
+        V_a = RNG.normal(size=6)
+        g_ab = exp_se3(RNG.normal(size=6))
+        np.testing.assert_allclose(relative_body_velocity(g_ab, V_a, adjoint(inverse(g_ab)) @ V_a),
+                                   np.zeros(6), atol=1e-12)
     R = exp_so3([np.pi, 0, 0])
     np.testing.assert_allclose(exp_so3(log_so3(R)), R, atol=1e-12)
 

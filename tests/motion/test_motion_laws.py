@@ -113,3 +113,33 @@ def test_section_5_individual_leaves_contacts_where_they_started():
     np.testing.assert_allclose(np.degrees(r.alpha_o[-1]), [[8, 90], [6, -90]], atol=1e-6)
     assert abs(r.quality[-1] - r.quality[0]) < 1e-12
     np.testing.assert_allclose(r.g_po[-1, :3, 3], [0, 0, 0.1], atol=1e-6)
+
+
+def test_eq_10_explains_the_degradation_of_example_2_1():
+    """Eq. (9)–(10): α̇_o = (TᵀT)⁻¹Tᵀ(A V_po − Ṽ_pf) agrees with Montana's equations for the
+    individual law, and its inner product with the gradient of f is negative (Section 2)."""
+    from motion.contact_kinematics import finger_to_object_contact, object_contact_frame, rolling_operator
+    from motion.rigid import adjoint, inverse
+
+    r = _run("example-2.1", "individual", duration=0.5)
+    s = r.scenario
+    contacts = [ContactCoordinates(alpha_f=r.alpha_f[-1, i], alpha_o=r.alpha_o[-1, i], psi=r.psi[-1, i])
+                for i in range(2)]
+    cmg = CoordinatedMotionGenerator(s.object_surface, s.fingertip_surfaces, law="individual")
+    V_po = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
+    out = cmg.fingertip_twists(V_po, contacts)
+    T = np.zeros((12, 4))
+    rhs = []
+    for i, (fin, eta, V) in enumerate(zip(s.fingertip_surfaces, contacts, out.fingertip_twists)):
+        T[6 * i:6 * i + 6, 2 * i:2 * i + 2] = rolling_operator(s.object_surface, fin, eta)
+        A_i = adjoint(inverse(object_contact_frame(s.object_surface, eta)))
+        V_tilde = adjoint(inverse(finger_to_object_contact(fin, eta))) @ V
+        rhs.append(A_i @ V_po - V_tilde)
+    rhs = np.concatenate(rhs)
+    a_dot = np.linalg.solve(T.T @ T, T.T @ rhs)
+    assert np.linalg.norm(T @ a_dot - rhs) < 1e-12          # (9) holds exactly: residual in range(T)
+    np.testing.assert_allclose(a_dot, np.concatenate(out.alpha_o_dot), atol=1e-12)
+    q = ContactDistanceQuality(s.object_surface)
+    alphas = [c.alpha_o for c in contacts]
+    df_dt = sum(d @ a for d, a in zip(q.partials(alphas), out.alpha_o_dot))
+    assert df_dt < 0.0
