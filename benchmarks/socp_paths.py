@@ -1,0 +1,73 @@
+"""Median solve time of ``socp`` through Clarabel directly vs through cvxpy, k = 2…10 contacts.
+
+Both paths solve the same problem (min Σ f_n, soft fingers spaced on a ball's equator
+with alternating latitudes, holding 1 kg) with Clarabel at the same tolerance, in one
+run, so the ratios compare like with like. ``python -m benchmarks.socp_paths``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+
+import numpy as np
+
+from grasp_forces import Contact, Grasp, solve
+
+
+def ring_grasp(k: int, radius: float = 0.05) -> Grasp:
+    """k soft fingers around a ball, 2π/k apart, at latitudes ±15° alternately."""
+    contacts = []
+    for i in range(k):
+        azimuth, latitude = 2 * math.pi * i / k, math.radians(15 if i % 2 else -15)
+        u = np.array([math.cos(latitude) * math.cos(azimuth), math.cos(latitude) * math.sin(azimuth), math.sin(latitude)])
+        contacts.append(Contact(radius * u, -u, mu=0.5, model="sf", torsional_mu=0.005))
+    return Grasp(contacts)
+
+
+def _median_time(grasp: Grasp, wrench, repeats: int, **options) -> tuple[float, float]:
+    """(median solve_time in s, objective); one untimed solve first to warm caches."""
+    solve(grasp, wrench, "socp", **options)
+    times, objective = [], math.nan
+    for _ in range(repeats):
+        sol = solve(grasp, wrench, "socp", **options)
+        if not sol.success:
+            raise RuntimeError(f"benchmark solve failed: {sol}")
+        times.append(sol.solve_time)
+        objective = sol.objective
+    return statistics.median(times), objective
+
+
+def run(ks=range(2, 11), repeats: int = 30) -> list[dict]:
+    """One record per k: median times (ms) of both paths, their ratio and objectives."""
+    wrench = np.array([0, 0, 9.81, 0, 0, 0])
+    records = []
+    for k in ks:
+        grasp = ring_grasp(k)
+        direct, obj_direct = _median_time(grasp, wrench, repeats)
+        modelled, obj_cvxpy = _median_time(grasp, wrench, repeats, backend="cvxpy")
+        records.append(
+            {
+                "k": k,
+                "direct_ms": direct * 1e3,
+                "cvxpy_ms": modelled * 1e3,
+                "ratio": modelled / direct,
+                "objective_gap": abs(obj_direct - obj_cvxpy),
+            }
+        )
+    return records
+
+
+def table(records: list[dict]) -> str:
+    lines = ["| k | Clarabel direct (ms) | cvxpy → Clarabel (ms) | ratio |", "|---|---|---|---|"]
+    lines += [f"| {r['k']} | {r['direct_ms']:.3f} | {r['cvxpy_ms']:.2f} | {r['ratio']:.0f}× |" for r in records]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=30)
+    args = parser.parse_args()
+    print(table(run(repeats=args.repeats)))

@@ -1,0 +1,115 @@
+"""Closed-form optima: antipodal and 120° grasps under a load, and soft-finger torsion."""
+
+import math
+
+import numpy as np
+import pytest
+
+from grasp_forces import Contact, Grasp, solve
+
+MG = 9.81
+R = 0.05
+
+
+def antipodal(mu=0.5, model="pcwf", torsional_mu=None):
+    return Grasp(
+        [
+            Contact([0, -R, 0], [0, 1, 0], mu=mu, model=model, torsional_mu=torsional_mu),
+            Contact([0, R, 0], [0, -1, 0], mu=mu, model=model, torsional_mu=torsional_mu),
+        ]
+    )
+
+
+def equator_120(mu=0.5):
+    angles = 2 * math.pi * np.arange(3) / 3
+    return Grasp([Contact(R * np.array([math.cos(a), math.sin(a), 0]), [-math.cos(a), -math.sin(a), 0], mu=mu) for a in angles])
+
+
+# lp with N divisible by 4 has a pyramid edge along the vertical tangent: exact here.
+MIN_NORMAL = [
+    ("socp", {}),
+    ("socp", {"backend": "cvxpy"}),
+    ("lp", {"facets": 8}),
+    ("lp", {"facets": 4, "approximation": "outer"}),
+]
+
+
+@pytest.mark.parametrize("method, options", MIN_NORMAL)
+@pytest.mark.parametrize("mu", [0.3, 0.5, 1.0])
+def test_two_antipodal_pcwf_under_gravity(method, options, mu):
+    sol = solve(antipodal(mu), [0, 0, MG, 0, 0, 0], method, "min_normal", **options)
+    assert sol.success
+    assert sol.objective == pytest.approx(MG / mu, rel=1e-7)
+    assert sol.normal_forces == pytest.approx([MG / (2 * mu)] * 2, rel=1e-6)
+    assert sol.object_forces[:, 2] == pytest.approx([MG / 2] * 2, rel=1e-6)
+
+
+@pytest.mark.parametrize("method, options", MIN_NORMAL)
+def test_three_fingers_120_load_normal_to_plane(method, options):
+    mu = 0.5
+    sol = solve(equator_120(mu), [0, 0, MG, 0, 0, 0], method, "min_normal", **options)
+    assert sol.success
+    assert sol.normal_forces == pytest.approx([MG / (3 * mu)] * 3, rel=1e-6)
+
+
+@pytest.mark.parametrize("method, options", [("socp", {}), ("qp", {}), ("qp", {"solver": "clarabel"})])
+def test_two_antipodal_min_norm(method, options):
+    """min Σ‖x_i‖²: f_t = mg/2 per finger, f_n = f_t/μ (the cone is tight): 2((mg/2)² + (mg/2μ)²)."""
+    mu = 0.5
+    sol = solve(antipodal(mu), [0, 0, MG, 0, 0, 0], method, "min_norm", **options)
+    assert sol.success
+    assert sol.objective == pytest.approx(2 * ((MG / 2) ** 2 + (MG / (2 * mu)) ** 2), rel=1e-6)
+
+
+def test_weighted_min_norm_closed_form():
+    """Weights on the normal forces only shift nothing here: the cone pins f_n = f_t/μ."""
+    mu = 0.5
+    weights = np.array([1, 1, 4, 1, 1, 4.0])
+    sol = solve(antipodal(mu), [0, 0, MG, 0, 0, 0], "socp", "min_norm", weights=weights)
+    assert sol.objective == pytest.approx(2 * ((MG / 2) ** 2 + 4 * (MG / (2 * mu)) ** 2), rel=1e-6)
+
+
+def test_soft_finger_torsion_about_the_grasp_axis():
+    """A spin moment τ about the contact axis: Σ μ_t f_n ≥ τ with equal normals, f_n = τ/(2μ_t)."""
+    mu_t, tau = 0.005, 0.05
+    wrench = [0, 0, 0, 0, tau, 0]
+    sol = solve(antipodal(0.5, "sf", mu_t), wrench, "socp", "min_normal")
+    assert sol.normal_forces == pytest.approx([tau / (2 * mu_t)] * 2, rel=1e-6)
+    for method in ("socp", "lp", "qp"):  # point contacts cannot resist it at all
+        assert solve(antipodal(0.5), wrench, method).status == "infeasible"
+
+
+def test_lp_inner_outer_closed_form_for_misaligned_pyramid():
+    """Friction half-way between pyramid edges: inner × 1/cos(π/N), outer × cos(π/N).
+
+    Rotating each tangent by π/N moves the vertical friction direction from an inner
+    vertex (at 2πj/N, radius μ) to the middle of an inner edge (support μ cos(π/N)),
+    which is also a vertex of the outer N-gon (radius μ/cos(π/N)).
+    """
+    N = 8
+    angle = math.pi / N
+    tangent = [math.cos(angle), 0, math.sin(angle)]
+    grasp = Grasp(
+        [
+            Contact([0, -R, 0], [0, 1, 0], mu=0.5, tangent=tangent),
+            Contact([0, R, 0], [0, -1, 0], mu=0.5, tangent=[math.cos(angle), 0, -math.sin(angle)]),
+        ]
+    )
+    w = [0, 0, MG, 0, 0, 0]
+    exact = solve(grasp, w, "socp").objective
+    outer = solve(grasp, w, "lp", facets=N, approximation="outer").objective
+    inner = solve(grasp, w, "lp", facets=N, approximation="inner").objective
+    assert exact == pytest.approx(MG / 0.5, rel=1e-7)
+    assert outer == pytest.approx(exact * math.cos(math.pi / N), rel=1e-7)
+    assert inner == pytest.approx(exact / math.cos(math.pi / N), rel=1e-7)
+
+
+def test_f_max_limits_normal_forces():
+    """With f_max below the mg/(2μ) two fingers need, holding is infeasible; above, f_n ≤ f_max."""
+    w = [0, 0, MG, 0, 0, 0]
+    tight = Grasp([Contact([0, -R, 0], [0, 1, 0], mu=0.5, f_max=9.0), Contact([0, R, 0], [0, -1, 0], mu=0.5, f_max=9.0)])
+    for method in ("socp", "lp", "qp"):
+        assert solve(tight, w, method).status == "infeasible"
+    loose = Grasp([Contact([0, -R, 0], [0, 1, 0], mu=0.5, f_max=10.0), Contact([0, R, 0], [0, -1, 0], mu=0.5, f_max=10.0)])
+    sol = solve(loose, w, "socp", "min_norm")
+    assert sol.success and np.all(sol.normal_forces <= 10.0 + 1e-7)

@@ -1,0 +1,180 @@
+"""Grasp map against finite differences, contact frames, force closure and quality metrics."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm, logm
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull
+
+from grasp_forces import Contact, Grasp, solve
+
+R = 0.05
+
+
+def twist_matrix(xi):
+    v, w = xi[:3], xi[3:]
+    return np.block([[np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]), v[:, None]], [np.zeros((1, 4))]])
+
+
+def contact_velocity_fd(contact, xi, h=1e-6):
+    """Central differences of the contact point and frame under the rigid motion exp(t ξ̂).
+
+    By virtual work wᵀξ = x_iᵀ(G_iᵀ ξ): G_iᵀ ξ is the contact point's velocity
+    v + ω × p in the contact frame, and for a soft finger also ω·n.
+    """
+    p = np.append(contact.position, 1.0)
+    plus, minus = expm(h * twist_matrix(xi)), expm(-h * twist_matrix(xi))
+    velocity = (plus @ p - minus @ p)[:3] / (2 * h)
+    log = logm(plus[:3, :3]).real
+    omega = np.array([log[2, 1], log[0, 2], log[1, 0]]) / h
+    local = contact.frame.T @ velocity
+    spin = contact.normal @ omega
+    return {"fp": local[2:], "pcwf": local, "sf": np.append(local, spin)}[contact.model]
+
+
+@pytest.mark.parametrize("model", ["fp", "pcwf", "sf"])
+def test_grasp_map_matches_finite_differences(model):
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        contact = Contact(rng.normal(size=3) * 0.1, rng.normal(size=3), mu=0.4, model=model, torsional_mu=0.01)
+        xi = rng.normal(size=6)
+        assert contact.grasp_map().T @ xi == pytest.approx(contact_velocity_fd(contact, xi), abs=1e-7)
+
+
+def test_wrench_of_a_point_force_by_hand():
+    """A 2 N push along −x at p = (0.1, 0, 0.2): wrench (f, p × f) = (−2, 0, 0, 0, −0.4, 0)."""
+    contact = Contact([0.1, 0, 0.2], [-1, 0, 0], model="fp")
+    assert contact.grasp_map()[:, 0] * 2.0 == pytest.approx([-2, 0, 0, 0, -0.4, 0])
+
+
+def test_grasp_map_stacks_contacts_in_order():
+    contacts = [Contact([0, -R, 0], [0, 1, 0], model="sf", torsional_mu=0.01), Contact([R, 0, 0], [-1, 0, 0], model="fp")]
+    G = Grasp(contacts).grasp_map()
+    assert G.shape == (6, 5)
+    assert G[:, :4] == pytest.approx(contacts[0].grasp_map())
+    assert G[:, 4:] == pytest.approx(contacts[1].grasp_map())
+
+
+def test_contact_frame_conventions():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        contact = Contact(rng.normal(size=3), rng.normal(size=3))
+        F = contact.frame
+        assert F.T @ F == pytest.approx(np.eye(3), abs=1e-12)
+        assert np.linalg.det(F) == pytest.approx(1.0)
+        assert F[:, 2] == pytest.approx(contact.normal)
+    # default tangent: e_x projected, e_y when |n_x| > 0.9; a user tangent is projected
+    assert Contact([0, 0, 0], [0, 0, 2]).frame[:, 0] == pytest.approx([1, 0, 0])
+    assert Contact([0, 0, 0], [-1, 0, 0]).frame[:, 0] == pytest.approx([0, 1, 0])
+    assert Contact([0, 0, 0], [0, 0, 1], tangent=[1, 1, 5]).frame[:, 0] == pytest.approx([2**-0.5, 2**-0.5, 0])
+
+
+def test_solution_object_frame_forces():
+    grasp = Grasp([Contact([0, -R, 0], [0, 1, 0], mu=0.5), Contact([0, R, 0], [0, -1, 0], mu=0.5)])
+    sol = solve(grasp, [0, 0, 9.81, 0, 0, 0])
+    assert sol.object_forces == pytest.approx(np.array([[0, 9.81, 4.905], [0, -9.81, 4.905]]), abs=1e-6)
+    assert sol.object_forces.sum(axis=0) == pytest.approx([0, 0, 9.81], abs=1e-8)
+
+
+# --- force closure ------------------------------------------------------------------
+def sphere_contacts(directions, model="pcwf", mu=0.5, torsional_mu=0.005):
+    """Contacts on a ball of radius R at the given directions, pushing towards its centre."""
+    units = [np.asarray(d, float) / np.linalg.norm(d) for d in directions]
+    return Grasp([Contact(R * u, -u, mu=mu, model=model, torsional_mu=torsional_mu) for u in units])
+
+
+TETRA = [[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]
+KNOWN = [
+    ("two antipodal pcwf (rank 5)", sphere_contacts([[0, -1, 0], [0, 1, 0]]), False),
+    ("two antipodal soft fingers", sphere_contacts([[0, -1, 0], [0, 1, 0]], "sf"), True),
+    ("three pcwf at 120°", sphere_contacts([[1, 0, 0], [-0.5, 3**0.5 / 2, 0], [-0.5, -(3**0.5) / 2, 0]]), True),
+    ("four pcwf on a tetrahedron", sphere_contacts(TETRA), True),
+    ("four frictionless on a tetrahedron", sphere_contacts(TETRA, "fp"), False),
+    ("three pcwf on one hemisphere", sphere_contacts([[0.3, 0, -1], [-0.3, 0.3, -1], [0, -0.3, -1]]), False),
+    ("two pcwf 90° apart", sphere_contacts([[1, 0, 0], [0, 1, 0]]), False),
+]
+
+
+def closure_by_wrenches(grasp) -> bool:
+    """Independent test: the achievable wrenches G(FC) form a convex cone, so they are all
+    of R⁶ iff every ±e_k is achievable (12 SOCP feasibility solves)."""
+    return all(solve(grasp, s * np.eye(6)[k]).success for k in range(6) for s in (1, -1))
+
+
+@pytest.mark.parametrize("name, grasp, closure", KNOWN, ids=[k[0] for k in KNOWN])
+def test_force_closure_known_grasps(name, grasp, closure):
+    assert grasp.force_closure() is closure
+    assert closure_by_wrenches(grasp) is closure
+
+
+def test_force_closure_against_wrench_test_on_random_grasps():
+    rng = np.random.default_rng(11)
+    outcomes = set()
+    for _ in range(40):
+        k = int(rng.integers(2, 6))
+        dirs = rng.normal(size=(k, 3))
+        dirs[:, 2] = -abs(dirs[:, 2]) if rng.random() < 0.3 else dirs[:, 2]
+        grasp = sphere_contacts(dirs, str(rng.choice(["pcwf", "sf"])), mu=0.4)
+        margin = grasp.internal_force_margin()
+        if abs(margin) < 1e-5:  # too close to the boundary for either test to be decisive
+            continue
+        assert grasp.force_closure() is closure_by_wrenches(grasp)
+        outcomes.add(grasp.force_closure())
+    assert outcomes == {True, False}
+
+
+# --- quality metrics ---------------------------------------------------------------------
+@pytest.mark.parametrize("r", [0.02, 0.05, 0.3])
+def test_sigma_min_and_isotropy_closed_form(r):
+    """Two antipodal SF contacts at ±r e_y: G Gᵀ = diag(2, 2, 2, 2r², 2, 2r²)."""
+    grasp = Grasp([Contact([0, -r, 0], [0, 1, 0], model="sf", torsional_mu=0.01), Contact([0, r, 0], [0, -1, 0], model="sf", torsional_mu=0.01)])
+    assert grasp.sigma_min() == pytest.approx(math.sqrt(2) * r)
+    assert grasp.isotropy() == pytest.approx(r)
+
+
+def test_metrics_of_rank_deficient_grasp_are_zero():
+    grasp = sphere_contacts([[0, -1, 0], [0, 1, 0]])
+    assert grasp.sigma_min() == pytest.approx(0.0, abs=1e-12)
+    assert grasp.ferrari_canny() == 0.0
+    assert sphere_contacts(TETRA, "fp").ferrari_canny() == 0.0
+
+
+def primitive_wrenches(grasp, facets, scale):
+    """The edges of the inscribed pyramids with unit normal force, mapped by G_i, scaled."""
+    rows = []
+    for c in grasp.contacts:
+        for a in 2 * math.pi * np.arange(facets) / facets:
+            rows.append(c.grasp_map() @ [c.mu * math.cos(a), c.mu * math.sin(a), 1.0])
+    return np.array(rows) * np.r_[np.ones(3), np.full(3, 1 / scale)]
+
+
+def in_hull(points, w) -> bool:
+    """LP: w = Σ λ_j p_j with λ ≥ 0, Σ λ = 1."""
+    A_eq = np.vstack((points.T, np.ones(len(points))))
+    return linprog(np.zeros(len(points)), A_eq=A_eq, b_eq=np.append(w, 1), bounds=(0, None), method="highs").status == 0
+
+
+def test_ferrari_canny_is_the_largest_inscribed_ball():
+    """ε·u lies in the hull of primitive wrenches for every direction u; 1.01 ε·u does not
+    for some u (the support function min_u max_j u·w_j equals ε)."""
+    grasp = sphere_contacts(TETRA)
+    eps = grasp.ferrari_canny(facets=8)
+    assert eps > 0
+    points = primitive_wrenches(grasp, 8, R)
+    rng = np.random.default_rng(5)
+    directions = rng.normal(size=(200, 6))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    assert all(in_hull(points, 0.999 * eps * u) for u in directions[:40])
+    support = (directions @ points.T).max(axis=1)
+    assert support.min() >= eps * (1 - 1e-9)
+    # the nearest facet: its normal direction is not contained beyond ε
+    facet = ConvexHull(points).equations
+    nearest = facet[np.argmin(-facet[:, -1]), :-1]
+    assert not in_hull(points, 1.01 * eps * nearest)
+
+
+def test_ferrari_canny_grows_with_friction():
+    low, high = sphere_contacts(TETRA, mu=0.3).ferrari_canny(), sphere_contacts(TETRA, mu=0.8).ferrari_canny()
+    assert 0 < low < high
