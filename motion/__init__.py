@@ -1,10 +1,14 @@
 """motion: rigid-body and contact kinematics and the CoSAM² modules (docs/motion.md).
 
 The pipeline's data types are in :mod:`motion.types`, its module interfaces and the
-:class:`~motion.pipeline.CoSAM2Pipeline` in :mod:`motion.pipeline`.  No simulator is
-imported here.
+:class:`~motion.pipeline.CoSAM2Pipeline` in :mod:`motion.pipeline`; the force generator
+(which imports grasp_forces) in :mod:`motion.forces`.  No simulator is imported.
 """
 
+from motion.compliance import ComplianceMotionController
+from motion.coordinated import CoordinatedMotionGenerator
+from motion.kinematics import DLSInverseKinematics, SerialChain
+from motion.object_motion import ObjectMotionGenerator, ScrewMotion, StraightLineMotion, WaypointMotion
 from motion.pipeline import (CoSAM2Pipeline, ComplianceController, ForceGenerator, InverseKinematics,
                              MotionCoordinator, ObjectMotion, sensed_contacts)
 from motion.surfaces import Cylinder, Ellipsoid, Plane, Sphere, Surface
@@ -12,6 +16,8 @@ from motion.types import (ContactCoordinates, ControlCommand, CoordinatedMotion,
                           FingerSensing, ForceResult, ObjectTarget, SensedState)
 
 __all__ = [
+    "ComplianceMotionController", "CoordinatedMotionGenerator", "DLSInverseKinematics",
+    "ObjectMotionGenerator", "ScrewMotion", "SerialChain", "StraightLineMotion", "WaypointMotion",
     "CoSAM2Pipeline", "ComplianceController", "ContactCoordinates", "ControlCommand",
     "CoordinatedMotion", "Cylinder", "Ellipsoid", "FingerCommand", "FingerSensing",
     "ForceGenerator", "ForceResult", "InverseKinematics", "MotionCoordinator", "ObjectMotion",

@@ -39,7 +39,7 @@ def tracking_twist(g_po, g_d, V_d, gain: float) -> np.ndarray:
     return adjoint(g_e) @ V_d + gain * log_se3(g_e)
 
 
-class TrajectoryMotion(ABC):
+class ObjectMotionGenerator(ABC):
     """Common part of the task generators: feedback, wrench and the start pose.
 
     ``start_pose`` None takes the first sensed pose as the start (kept in ``self.start_pose``).
@@ -74,7 +74,7 @@ class TrajectoryMotion(ABC):
         return ObjectTarget(pose=g_d, twist=tracking_twist(g_po, g_d, V_d, self.gain), wrench=wrench)
 
 
-class StraightLineMotion(TrajectoryMotion):
+class StraightLineMotion(ObjectMotionGenerator):
     """Translation by ``displacement`` (palm frame, m) in ``duration`` s with the quintic
     profile, orientation fixed — the paper's Section 5 task (100 mm along z)."""
 
@@ -95,7 +95,7 @@ class StraightLineMotion(TrajectoryMotion):
         return g, np.concatenate([g[:3, :3].T @ self.displacement * ds, np.zeros(3)])
 
 
-class ScrewMotion(TrajectoryMotion):
+class ScrewMotion(ObjectMotionGenerator):
     """Constant body twist ξ: g_d(t) = g_0 e^{ξ̂ t} (Example 2.1: ξ = (0, ρ, 0, 0, 0, 1))."""
 
     def __init__(self, twist, **kwargs):
@@ -108,7 +108,7 @@ class ScrewMotion(TrajectoryMotion):
         return self.start_pose @ exp_se3(self.twist * max(t, 0.0)), self.twist.copy()
 
 
-class WaypointMotion(TrajectoryMotion):
+class WaypointMotion(ObjectMotionGenerator):
     """Pose waypoints g_k (P) at times t_k: between them the geodesic g_k e^{s ξ̂_k},
     ξ_k = log(g_k⁻¹ g_{k+1}), with the quintic s; held at the last waypoint."""
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from motion.contact_kinematics import contact_velocity, finger_in_object, locate_contact
 from motion.coordinated import CoordinatedMotionGenerator
-from motion.object_motion import ScrewMotion, StraightLineMotion, TrajectoryMotion
+from motion.object_motion import ScrewMotion, StraightLineMotion, ObjectMotionGenerator
 from motion.rigid import exp_se3, inverse
 from motion.surfaces import Plane, Sphere, Surface
 from motion.types import ContactCoordinates
@@ -34,7 +34,7 @@ class RollingScenario:
     object_surface: Surface
     fingertip_surfaces: list[Surface]
     contacts: list[ContactCoordinates]
-    object_motion: TrajectoryMotion
+    object_motion: ObjectMotionGenerator
     law: str
     lam: float
     duration: float
