@@ -200,14 +200,18 @@ def build(config: ExperimentConfig) -> Scenario:
     return Scenario(hand=hand, pipeline=pipeline, config=config, target_pose=target, contact_model=model)
 
 
-def run(config: ExperimentConfig, progress=None) -> tuple[Scenario, RunLog]:
-    """Build and run one scenario; ``progress(dt)`` is called every control tick."""
-    scenario = build(config)
-    loop = ClosedLoop(scenario.hand, scenario.pipeline,
-                      LoopConfig(control_rate_hz=config.control_rate_hz, noise=config.noise,
-                                 latency=config.latency),
+def make_loop(scenario: Scenario) -> ClosedLoop:
+    """The closed loop of ``scenario`` at its configured control rate and sensor model."""
+    config = scenario.config
+    return ClosedLoop(scenario.hand, scenario.pipeline,
+                      LoopConfig(control_rate_hz=config.control_rate_hz, noise=config.noise, latency=config.latency),
                       acquire=scenario.acquire)
-    return scenario, loop.run(config.duration, progress)
+
+
+def run(config: ExperimentConfig, on_tick=None) -> tuple[Scenario, RunLog]:
+    """Build and run one scenario; ``on_tick(loop)`` is called after every control tick."""
+    scenario = build(config)
+    return scenario, make_loop(scenario).run(config.duration, on_tick)
 
 
 # Reduction to time series and metrics ----------------------------------------------
@@ -272,12 +276,12 @@ def time_series(scenario: Scenario, log: RunLog) -> dict[str, np.ndarray]:
     return series
 
 
-def force_tracking_error(series: dict[str, np.ndarray], transient_s: float) -> tuple[float, float]:
+def force_tracking_error(series: dict[str, np.ndarray], transient_s: float) -> tuple[float | None, float | None]:
     """(max, RMS) over t ≥ transient_s and fingers of ‖f_i^m − f_i^d‖ / ‖f_i^d‖ (the
-    contact force vector in the fingertip frame)."""
+    contact force vector in the fingertip frame); None when the run ended before."""
     keep = series["time"] >= transient_s
     if not keep.any():
-        return math.nan, math.nan
+        return None, None
     d, m = series["force_desired_tip"][keep], series["force_measured_tip"][keep]
     rel = np.linalg.norm(m - d, axis=2) / np.linalg.norm(d, axis=2)
     return float(np.max(rel)), float(np.sqrt(np.mean(rel ** 2)))

@@ -5,6 +5,12 @@ inverse-kinematics output — joint positions θ_i + θ̇_i dt — becomes the s
 the joint's ``position`` actuator (a PD servo, kp and kv set in :mod:`sim.models`).
 Contact force therefore arises only where a setpoint lies inside the object, which
 is exactly what the compliance term K_c (F^d − F^m) of eq. (22) steers.
+
+The servo runs at the physics rate: an increment planned at a control tick is ramped
+linearly over the physics steps of the control period (:meth:`plan`, :meth:`substep`),
+as a joint servo interpolates its trajectory.  Stepping the setpoint once per tick
+instead makes the contact force saw-tooth at the control rate, and a sensor sampling
+at the tick then sees a biased force (about 10 % low during the Section 5 lift).
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ class JointLevelController:
                 raise ValueError(f"actuators of {finger.name} not found in the model")
             self._actuators.append(ids)
         self.saturated = False
+        self._ramp = [np.zeros(len(ids)) for ids in self._actuators]
         self.hold_current()
 
     def hold_current(self) -> None:
@@ -57,3 +64,22 @@ class JointLevelController:
     def increment(self, finger: int, delta: np.ndarray) -> None:
         """Move finger ``finger``'s setpoints by ``delta`` (an incremental joint motion)."""
         self.command(finger, self.setpoints(finger) + np.asarray(delta, dtype=float))
+
+    def plan(self, finger: int, delta: np.ndarray, substeps: int) -> None:
+        """Spread the increment ``delta`` of finger ``finger`` over the next ``substeps``
+        calls of :meth:`substep`."""
+        delta = np.asarray(delta, dtype=float)
+        if delta.shape != self._ramp[finger].shape or not np.all(np.isfinite(delta)):
+            raise ValueError(f"delta for finger {finger} must be a finite array of shape {self._ramp[finger].shape}")
+        if substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps}")
+        self._ramp[finger] = delta / substeps
+
+    def substep(self) -> None:
+        """Advance every finger's setpoints by one physics step of their planned ramp."""
+        saturated = False
+        for finger, step in enumerate(self._ramp):
+            if step.any():
+                self.increment(finger, step)
+                saturated |= self.saturated
+        self.saturated = saturated

@@ -9,9 +9,9 @@ One control tick (every ``substeps`` MuJoCo steps, ``control_rate_hz`` = 1 /
    Coordinated Motion Generator → Grasping Force Generator → Compliance Motion
    Controller, eq. 22 → Inverse Kinematics);
 3. the Joint Level Controller adds the incremental joint motion θ̇_i dt to the position
-   setpoints (the paper's "incremental joint motions"; commanding the measured θ_i
-   plus θ̇_i dt instead would throw away, each tick, the setpoint offset inside the
-   object that produces the grasping force).
+   setpoints, ramped over the control period (the paper's "incremental joint motions";
+   commanding the measured θ_i plus θ̇_i dt instead would throw away, each tick, the
+   setpoint offset inside the object that produces the grasping force).
 
 Before t = 0 the object is held by a weld while the fingers establish the desired
 grasping forces through the compliance term alone (grasp acquisition, ``acquire_s``);
@@ -104,18 +104,28 @@ class ClosedLoop:
         self._pads = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f.pad_geom) for f in hand.fingers]
         self._pad_bodies = [int(self.model.geom_bodyid[g]) for g in self._pads]
         self._jac = (np.zeros((3, self.model.nv)), np.zeros((3, self.model.nv)))
+        self.sensed_qpos = self.data.qpos.copy()
+        self.sensed_qvel = self.data.qvel.copy()
 
     def _advance(self) -> None:
+        """Run the physics steps of one control period.  The sensors then read the state
+        at the start of the last step together with the forces MuJoCo applied during
+        it (``mj_step`` leaves kinematics, contacts and constraint forces of the
+        pre-integration state in ``data``; the joint positions and velocities of that
+        state are kept in ``sensed_qpos``/``sensed_qvel``).  An ``mj_forward`` at the
+        new state would instead evaluate the forces with the setpoint one ramp step
+        behind, not the force the fingers apply."""
         for _ in range(self.substeps):
+            self.joints.substep()
+            self.sensed_qpos[:] = self.data.qpos
+            self.sensed_qvel[:] = self.data.qvel
             mujoco.mj_step(self.model, self.data)
-        # Contacts and forces consistent with the new state (notes: after mj_step they
-        # belong to the start of the step).
-        mujoco.mj_forward(self.model, self.data)
+        self.sensors.set_state(self.sensed_qpos, float(self.data.time) - float(self.model.opt.timestep))
 
     def _point_velocity(self, body: int, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         jacp, jacr = self._jac
         mujoco.mj_jac(self.model, self.data, jacp, jacr, point, body)
-        return jacp @ self.data.qvel, jacr @ self.data.qvel
+        return jacp @ self.sensed_qvel, jacr @ self.sensed_qvel
 
     def _sliding(self, truth: HandReading) -> tuple[np.ndarray, np.ndarray]:
         """Tangential sliding speed and relative spin of every pad on the object at its
@@ -144,27 +154,34 @@ class ClosedLoop:
         sensed = self.sensors.to_sensed_state(self.sensors.sensed_reading())
         command = self.pipeline.step(sensed, self.control_dt)
         for i, finger in enumerate(command.fingers):
-            self.joints.increment(i, finger.theta_dot * self.control_dt)
+            self.joints.plan(i, finger.theta_dot * self.control_dt, self.substeps)
         return command, self.sensors.read()
 
-    def run(self, duration: float, progress: Callable[[float], None] | None = None) -> RunLog:
-        """Acquire the grasp on the weld, release it, and run the task for ``duration`` s."""
+    def run(self, duration: float, on_tick: Callable[["ClosedLoop"], None] | None = None) -> RunLog:
+        """Acquire the grasp on the weld, release it, and run the task for ``duration`` s;
+        ``on_tick(self)`` is called after every control tick (progress bar, video)."""
         if not duration > 0:
             raise ValueError(f"duration must be positive, got {duration}")
         data = self.data
         data.eq_active[self._weld] = 1
         data.time = -self.config.acquire_s
         mujoco.mj_forward(self.model, data)
+        self.sensed_qpos[:], self.sensed_qvel[:] = data.qpos, data.qvel
+        self.sensors.set_state(self.sensed_qpos, float(data.time))
         n_acquire = int(round(self.config.acquire_s / self.control_dt))
         for _ in range(n_acquire):
             if self.acquire is not None:
                 sensed = self.sensors.to_sensed_state(self.sensors.sensed_reading())
                 for i, delta in enumerate(self.acquire(sensed, self.control_dt)):
-                    self.joints.increment(i, delta)
+                    self.joints.plan(i, delta, self.substeps)
             self._advance()
         data.eq_active[self._weld] = 0
+        for i in range(len(self.hand.fingers)):
+            self.joints.plan(i, np.zeros(len(self.hand.fingers[i].joints)), 1)
         data.time = 0.0
         mujoco.mj_forward(self.model, data)
+        self.sensed_qpos[:], self.sensed_qvel[:] = data.qpos, data.qvel
+        self.sensors.set_state(self.sensed_qpos, 0.0)
         start_height = float(data.xpos[self.sensors.object_body][2])
         ticks: list[TickRecord] = []
         n_ticks = int(round(duration / self.control_dt))
@@ -182,7 +199,7 @@ class ClosedLoop:
                 dropped, drop_time = True, float(data.time)
                 break
             self._advance()
-            if progress is not None:
-                progress(self.control_dt)
+            if on_tick is not None:
+                on_tick(self)
         return RunLog(ticks=ticks, control_dt=self.control_dt, timestep=float(self.model.opt.timestep),
                       dropped=dropped, drop_time=drop_time, drop_reason=reason)

@@ -283,7 +283,7 @@ def _articulated_finger(name: str, links: tuple[float, float], tip_radius: float
              mass=0.03, contype=0, conaffinity=0, rgba=(0.5, 0.5, 0.55, 1))
     distal = base.add("body", name="distal", pos=(0, 0, -links[0]), gravcomp=1)
     distal.add("joint", name="flex2", type="hinge", axis=(0, 1, 0), damping=0.05, armature=2e-4,
-               range=(-2.0, 2.0), limited=True)
+               range=(-2.5, 2.5), limited=True)
     distal.add("geom", name="distal", type="capsule", fromto=(0, 0, 0, 0, 0, -links[1]), size=(0.006,),
                mass=0.02, contype=0, conaffinity=0, rgba=(0.5, 0.5, 0.55, 1))
     distal.add("geom", name="pad", type="sphere", size=(tip_radius,), pos=(0, 0, -links[1]), mass=0.01,
@@ -293,7 +293,7 @@ def _articulated_finger(name: str, links: tuple[float, float], tip_radius: float
     distal.add("site", name="tip", pos=(0, 0, -links[1]), size=(0.002,), rgba=(1, 1, 0, 1))
     for joint in ("abduct", "flex1", "flex2"):
         finger.actuator.add("position", name=f"act_{joint}", joint=joint, kp=kp,
-                            kv=2 * math.sqrt(kp * 2e-3), ctrlrange=(-2.0, 2.0), ctrllimited=True)
+                            kv=2 * math.sqrt(kp * 2e-3), ctrlrange=(-2.5, 2.5), ctrllimited=True)
     return finger
 
 
@@ -312,7 +312,7 @@ def _planar_two_link_ik(x: float, z: float, l1: float, l2: float) -> tuple[float
 
 
 def three_finger_hand(obj: str = "ball", settings: ContactSettings | None = None, kp: float = 20.0,
-                      tip_radius: float = 0.01, links: tuple[float, float] = (0.07, 0.06),
+                      tip_radius: float = 0.01, links: tuple[float, float] = (0.08, 0.07),
                       object_height: float = 0.15, initial_depth: float = 2e-4) -> HandModel:
     """A three-fingered articulated hand holding a ball (radius 35 mm) or a box
     (60 × 50 × 50 mm), both 0.1 kg.  Fingers hang from a palm above the object at the
@@ -328,7 +328,7 @@ def three_finger_hand(obj: str = "ball", settings: ContactSettings | None = None
         info, weld = _add_object(root, "sphere", (0.035,), 0.1, tuple(centre), settings)
     else:
         info, weld = _add_object(root, "box", (0.03, 0.025, 0.025), 0.1, tuple(centre), settings)
-    palm_height = object_height + 0.1
+    palm_height = object_height + 0.12
     root.worldbody.add("geom", name="palm", type="cylinder", size=(0.075, 0.008), pos=(0, 0, palm_height + 0.01),
                        contype=0, conaffinity=0, rgba=(0.35, 0.35, 0.4, 1))
     fingers, initial = [], {}

@@ -218,8 +218,15 @@ class HandSensors:
             self._fingers.append((site, pad, qadr, dadr))
         self.object_chart = object_surface(hand) if hand.obj.shape == "sphere" else None
         self.tip_charts = [fingertip_surface(f.tip_shape, f.tip_radius) for f in hand.fingers]
+        self._qpos, self._time = None, None
         self._jacp = np.zeros((3, self.model.nv))
         self._jacr = np.zeros((3, self.model.nv))
+
+    def set_state(self, qpos: np.ndarray | None, time: float | None) -> None:
+        """Read joint positions from ``qpos`` and report ``time`` instead of ``data.qpos``
+        and ``data.time`` (the harness passes the state whose kinematics and contact
+        forces ``data`` holds after ``mj_step``); None returns to ``data``'s own."""
+        self._qpos, self._time = qpos, time
 
     def object_pose(self) -> np.ndarray:
         return _pose(self.data.xmat[self.object_body].reshape(3, 3), self.data.xpos[self.object_body])
@@ -227,6 +234,7 @@ class HandSensors:
     def read(self) -> HandReading:
         """The true (noise-free, latency-free) sensor snapshot of the current state."""
         fingers = []
+        qpos = self.data.qpos if self._qpos is None else self._qpos
         for site, pad, qadr, dadr in self._fingers:
             R = self.data.site_xmat[site].reshape(3, 3).copy()
             g_pf = _pose(R, self.data.site_xpos[site])
@@ -234,8 +242,9 @@ class HandSensors:
             # Body Jacobian of F_i: V^b = (Rᵀ ṗ, Rᵀ ω) (MLS §2.4, docs/conventions.md).
             jacobian = np.vstack([R.T @ self._jacp[:, dadr], R.T @ self._jacr[:, dadr]])
             contact = read_contact(self.model, self.data, pad, self.object_geom)
-            fingers.append(FingerReading(self.data.qpos[qadr].copy(), g_pf, jacobian, contact))
-        return HandReading(float(self.data.time), self.object_pose(), tuple(fingers))
+            fingers.append(FingerReading(qpos[qadr].copy(), g_pf, jacobian, contact))
+        time = float(self.data.time) if self._time is None else self._time
+        return HandReading(time, self.object_pose(), tuple(fingers))
 
     def _noisy(self, reading: HandReading) -> HandReading:
         noise, rng = self.noise, self._rng

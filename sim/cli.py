@@ -1,0 +1,178 @@
+"""``cosam demo``: the closed-loop CoSAM² simulation (docs/simulation.md).
+
+``cosam demo`` runs the paper's Section 5 experiment (two flat fingertips roll a ball
+to an antipodal grasp while lifting it 100 mm); ``--scenario three-finger`` runs the
+articulated hand lifting a ball 50 mm and turning it 30°.  It prints a summary table
+and writes into ``--out``: ``summary.json``, ``timeseries.csv``, the PNG figures
+(:mod:`sim.plots`) and, with ``--video``, ``video.gif``.  Everything is written to a
+temporary folder next to ``--out`` and moved into place only when complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+SCENARIOS = ("section-5", "three-finger")
+LAWS = ("coordinated", "individual")
+
+#: The issue's pass bars, shown next to the measured values.
+PASS_BARS = {
+    "object_position_error_final_m": ("≤", 0.002),
+    "antipodal_error_final_deg": ("≤", 1.0),
+    "force_tracking_error_rel": ("≤", 0.10),
+    "max_friction_ratio": ("<", 0.95),
+    "max_slip_m": ("≤", 0.002),
+}
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "demo", help="run the closed-loop hand simulation (Section 5 by default)",
+        description="Run the CoSAM² pipeline in closed loop against a MuJoCo hand and report the "
+                    "pass-bar metrics, time series, figures and optionally a video.")
+    parser.add_argument("--scenario", default="section-5", choices=SCENARIOS,
+                        help="section-5 (default): two flat fingertips, 100 mm lift; three-finger: "
+                             "articulated hand, 50 mm lift and 30° turn")
+    parser.add_argument("--method", default=None,
+                        help="grasp_forces method of the Grasping Force Generator (default: socp for "
+                             "section-5, bhm for three-finger when available)")
+    parser.add_argument("--law", default=None, choices=LAWS,
+                        help="coordinated (eqs. 5-7) or individual (eq. 4) motion law (default: coordinated "
+                             "for section-5, individual for three-finger)")
+    parser.add_argument("--lam", type=float, default=None, help="step size λ of eq. (7) in 1/s (default 0.1)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated seconds after the grasp is acquired (default 10 for section-5, 6 for three-finger)")
+    parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    parser.add_argument("--video", action="store_true", help="also render video.gif (headless, MUJOCO_GL=egl)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def _config(args):
+    from sim.experiment import ExperimentConfig
+
+    changes = {}
+    if args.method is not None:
+        changes["method"] = args.method
+    if args.law is not None:
+        changes["law"] = args.law
+    if args.lam is not None:
+        changes["lam"] = args.lam
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ValueError(f"--duration must be a positive number of seconds, got {args.duration}")
+        changes["duration"] = args.duration
+    if args.scenario == "three-finger":
+        if changes.get("law") == "coordinated":
+            raise ValueError("--law coordinated needs 6-DOF fingers; the three-finger hand's 3-joint fingers "
+                             "run the individual law (docs/simulation.md)")
+        return ExperimentConfig.three_finger(**changes)
+    return ExperimentConfig(**changes)
+
+
+def _prepare_out(out: Path) -> Path:
+    """Check ``--out`` and make the temporary folder the results are written to."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} exists and is not a folder")
+    parent = out.resolve().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        return Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=parent))
+    except OSError as exc:
+        raise ValueError(f"--out {out} is not writable: {exc.strerror or exc}") from None
+
+
+def _publish(tmp: Path, out: Path) -> None:
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private
+    if out.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}-old-", dir=out.resolve().parent))
+        os.replace(out, old / out.name)
+        os.replace(tmp, out)
+        shutil.rmtree(old)
+    else:
+        os.replace(tmp, out)
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def format_summary(summary: dict) -> str:
+    """The table printed at the end of a run."""
+    rows = [("scenario", summary["scenario"], ""), ("method / law / λ",
+            f"{summary['method']} / {summary['law']} / {summary['lam']:g}", ""),
+            ("control rate (Hz) / physics step (s)", f"{summary['control_rate_hz']:g} / {summary['physics_timestep_s']:g}", ""),
+            ("dropped", summary["dropped"], "no")]
+    for key in ("object_position_error_final_m", "object_rotation_error_final_deg", "antipodal_error_final_deg",
+                "force_tracking_error_rel", "max_friction_ratio", "max_slip_m", "quality_initial", "quality_final",
+                "solver_failures"):
+        bar = PASS_BARS.get(key)
+        rows.append((key, summary.get(key), f"{bar[0]} {bar[1]:g}" if bar else ""))
+    width = max(len(r[0]) for r in rows)
+    lines = [f"{'metric':<{width}}  {'value':>14}  pass bar", "-" * (width + 28)]
+    lines += [f"{name:<{width}}  {_fmt(value):>14}  {bar}" for name, value, bar in rows]
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import json
+
+    from tqdm import tqdm
+
+    from sim import experiment, plots
+
+    config = _config(args)
+    out = Path(args.out)
+    tmp = _prepare_out(out)
+    try:
+        scenario = experiment.build(config)
+        loop = experiment.make_loop(scenario)
+        recorder = None
+        if args.video:
+            from sim.video import VideoRecorder
+
+            recorder = VideoRecorder(loop.physics)
+        bar = tqdm(total=round(config.duration / loop.control_dt), unit="tick", disable=args.no_progress,
+                   desc=f"{config.scenario} ({config.method}, {config.law})")
+
+        def on_tick(current) -> None:
+            bar.update(1)
+            if recorder is not None:
+                recorder(current)
+
+        log = loop.run(config.duration, on_tick)
+        bar.close()
+        series = experiment.time_series(scenario, log)
+        summary = experiment.summary(scenario, log, series)
+        files = ["summary.json"]
+        if len(series["time"]):
+            plots.write_csv(series, tmp / "timeseries.csv")
+            files += ["timeseries.csv"] + plots.write_plots(series, tmp, summary.get("quality_optimal"))
+        if recorder is not None:
+            recorder.write_gif(tmp / "video.gif")
+            recorder.close()
+            files.append("video.gif")
+        summary["files"] = files
+        with open(tmp / "summary.json", "w") as handle:
+            json.dump(summary, handle, indent=2)
+        _publish(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    print(format_summary(summary))
+    print(f"wrote {', '.join(summary['files'])} to {out}")
+    return 1 if summary["dropped"] else 0

@@ -1,0 +1,119 @@
+"""Short full-loop runs of the CoSAM² pipeline against MuJoCo (a few simulated seconds)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sim import experiment
+from sim.experiment import ExperimentConfig
+from sim.sensing import SensorNoise
+
+pytestmark = pytest.mark.slow
+
+
+def _quintic(tau):
+    tau = min(max(tau, 0.0), 1.0)
+    return 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+
+
+def _run(config):
+    scenario, log = experiment.run(config)
+    series = experiment.time_series(scenario, log)
+    return scenario, log, series, experiment.summary(scenario, log, series)
+
+
+@pytest.fixture(scope="module")
+def coordinated():
+    # The Section 5 task, compressed: 100 mm in 2.5 s, 3 s simulated.
+    return _run(ExperimentConfig(duration=3.0, move_time=2.5))
+
+
+def test_section5_pass_bars_over_a_short_horizon(coordinated):
+    scenario, log, series, summary = coordinated
+    assert not summary["dropped"]
+    assert summary["control_rate_hz"] == pytest.approx(500.0)
+    # The object follows the commanded lift: z(t) = z0 + 0.1 s(t/T), quintic s.
+    z0 = scenario.hand.obj.initial_position[2]
+    expected = np.array([z0 + 0.1 * _quintic(t / 2.5) for t in series["time"]])
+    assert np.max(np.abs(series["object_position"][:, 2] - expected)) < 2e-3
+    assert summary["object_position_error_final_m"] < 2e-3
+    # Forces tracked after the transient, nothing slides, little slip.
+    assert summary["force_tracking_error_rel"] < 0.10
+    assert summary["max_friction_ratio"] < 0.95
+    assert summary["max_slip_m"] < 2e-3
+    # The measured forces hold the ball: once the release transient (the weld carried
+    # part of the weight) is over, their vertical sum is the weight plus m·z̈ of the lift.
+    weight = scenario.hand.obj.mass * 9.81
+    total_z = np.array([sum(f.contact.force[2] for f in tick.truth.fingers) for tick in log.ticks])
+    settled = series["time"] > 0.3
+    assert np.all(np.abs(total_z[settled] - weight) < 0.03 * weight)
+
+
+def test_coordinated_law_moves_the_contacts_toward_antipodal(coordinated):
+    _, _, series, summary = coordinated
+    error = series["antipodal_error_deg"]
+    assert summary["antipodal_error_initial_deg"] == pytest.approx(14.0, abs=0.05)  # contacts 166° apart
+    assert error[-1] < 0.5 * error[0]
+    assert np.all(np.diff(error[::25]) < 0)  # monotone (sampled every 50 ms)
+    # The grasp quality f = ‖p₂ − p₁‖² rises toward its antipodal optimum 4ρ².
+    rho = 0.04
+    assert series["quality"][0] == pytest.approx(4 * rho**2 * math.cos(math.radians(7.0)) ** 2, rel=1e-3)
+    assert series["quality"][-1] > series["quality"][0]
+    # Equal λ keeps u₁ − u₂ at 2° while u₁ + u₂ decays (notes §5): check on the sensed contacts.
+    u = np.degrees(series["alpha_o"][:, :, 0])
+    np.testing.assert_allclose(u[:, 0] - u[:, 1], 2.0, atol=0.1)
+
+
+def test_individual_law_keeps_the_non_optimal_grasp():
+    _, _, series, summary = _run(ExperimentConfig(law="individual", duration=2.0, move_time=2.0))
+    assert not summary["dropped"]
+    np.testing.assert_allclose(np.degrees(series["alpha_o"][-1]), [[8.0, 90.0], [6.0, -90.0]], atol=0.2)
+    assert summary["antipodal_error_final_deg"] == pytest.approx(14.0, abs=0.3)
+    assert summary["max_friction_ratio"] < 0.95
+
+
+def test_larger_step_size_converges_faster(coordinated):
+    _, _, slow_series, _ = coordinated
+    _, _, fast_series, fast = _run(ExperimentConfig(lam=0.4, duration=1.5, move_time=2.5))
+    k = len(fast_series["time"]) - 1
+    assert fast_series["antipodal_error_deg"][k] < 0.5 * slow_series["antipodal_error_deg"][k]
+    assert not fast["dropped"] and fast["max_slip_m"] < 2e-3
+
+
+def test_two_force_methods_give_the_same_behaviour(coordinated):
+    _, _, socp, _ = coordinated
+    _, _, lp, summary = _run(ExperimentConfig(method="lp", duration=1.5, move_time=2.5))
+    k = len(lp["time"])
+    assert not summary["dropped"]
+    np.testing.assert_allclose(lp["object_position"], socp["object_position"][:k], atol=5e-4)
+    np.testing.assert_allclose(lp["alpha_o"], socp["alpha_o"][:k], atol=math.radians(0.1))
+    # The 8-facet inner pyramid needs a little more squeeze than the exact cone.
+    ratio = lp["normal_force"][-1] / socp["normal_force"][k - 1]
+    assert np.all((ratio > 0.97) & (ratio < 1.15))
+
+
+def test_three_finger_hand_lifts_and_turns_the_ball():
+    config = ExperimentConfig.three_finger(duration=3.0, move_time=2.5)
+    _, _, series, summary = _run(config)
+    assert not summary["dropped"]
+    assert summary["object_position_error_final_m"] < 2e-3
+    assert summary["object_rotation_error_final_deg"] < 1.0
+    assert summary["object_lift_final_m"] == pytest.approx(0.05, abs=2e-3)
+    assert summary["max_friction_ratio"] < 0.95
+    assert summary["max_slip_m"] < 2e-3
+
+
+def test_loop_survives_sensor_noise_and_latency():
+    noise = SensorNoise(position=1e-4, normal=0.002, force=0.01, seed=1)
+    _, _, _, summary = _run(ExperimentConfig(duration=1.5, move_time=2.5, noise=noise, latency=1))
+    assert not summary["dropped"]
+    assert summary["max_friction_ratio"] < 0.95
+
+
+@pytest.mark.parametrize("bad, field", [(dict(method="nope"), "method"), (dict(law="both"), "law"),
+                                        (dict(duration=0.0), "duration"), (dict(duration=-1.0), "duration"),
+                                        (dict(scenario="x"), "scenario"), (dict(friction_margin=1.5), "friction_margin")])
+def test_bad_configuration_names_the_field(bad, field):
+    with pytest.raises(ValueError, match=field):
+        ExperimentConfig(**bad)
