@@ -2,19 +2,11 @@
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
 from motion.object_motion import ScrewMotion, StraightLineMotion, WaypointMotion
 from motion.rigid import exp_se3
 
 RNG = np.random.default_rng(2)
-
-
-def _hat(xi):
-    X = np.zeros((4, 4))
-    X[:3, :3] = [[0, -xi[5], xi[4]], [xi[5], 0, -xi[3]], [-xi[4], xi[3], 0]]
-    X[:3, 3] = xi[:3]
-    return X
 
 
 def body_velocity_fd(motion, t, h=1e-6):
@@ -49,10 +41,10 @@ def test_waypoints_pass_through_their_poses_with_consistent_velocity():
 def test_feedback_drives_a_perturbed_object_onto_the_reference():
     m = ScrewMotion([0.0, 0.05, 0.0, 0.0, 0.0, 1.0], start_pose=np.eye(4), gain=2.0)
     g = exp_se3([0.01, -0.02, 0.005, 0.05, 0.02, -0.03])    # sensed pose off the reference
-    dt = 1e-3
-    for k in range(4000):
-        g = g @ expm(_hat(m.target(k * dt, g).twist) * dt)
-    err = np.linalg.inv(g) @ m.reference(4000 * dt)[0]
+    dt = 1e-2
+    for k in range(400):
+        g = g @ exp_se3(m.target(k * dt, g).twist * dt)
+    err = np.linalg.inv(g) @ m.reference(400 * dt)[0]
     assert np.linalg.norm(err - np.eye(4)) < 1e-3     # e^{-2·4} ≈ 3e-4 of the initial error
 
 
