@@ -23,7 +23,7 @@ from sim.sensing import HandSensors
 
 @dataclass(frozen=True)
 class HoldResult:
-    """slip: drift of the ball centre relative to the fingertip pads (m) between
+    """slip: drift of the object centre relative to the first fingertip (m) between
     ``settle`` and the end of the hold; dropped: the ball lost a pad contact;
     contact_force_sum: Σ of the pads' forces on the ball at the end (N, palm frame)."""
 
@@ -34,17 +34,20 @@ class HoldResult:
 
 
 def squeeze(physics, hand: HandModel, controller: JointLevelController, depth: float) -> None:
-    """Move each flat pad's prismatic setpoints ``depth`` metres along its normal, into the ball."""
-    for i, finger in enumerate(hand.fingers):
-        normal = physics.named.data.site_xmat[finger.tip_site].reshape(3, 3)[:, 2]
-        delta = np.zeros(len(finger.joints))
-        delta[:3] = depth * normal
-        controller.increment(i, delta)
+    """Move every fingertip's setpoint ``depth`` metres into the object along the
+    sensed contact normal (joint increment pinv(J_v) · depth · n, J_v the translational
+    rows of the fingertip Jacobian)."""
+    reading = HandSensors(physics, hand).read()
+    for i, finger in enumerate(reading.fingers):
+        if not finger.contact.active:
+            raise ValueError(f"{hand.fingers[i].name} does not touch the object")
+        J_world = finger.g_pf[:3, :3] @ finger.jacobian[:3]
+        controller.increment(i, np.linalg.pinv(J_world) @ (depth * finger.contact.normal))
 
 
 def hold(hand: HandModel, depth: float = 0.0015, duration: float = 3.0, settle: float = 0.2):
-    """Hold ``hand``'s ball (flat-pad model) for ``duration`` s after releasing the weld
-    holding it; returns (HoldResult, physics, sensors)."""
+    """Hold ``hand``'s object with the fingers squeezed ``depth`` into it, for
+    ``duration`` s after releasing the weld; returns (HoldResult, physics, sensors)."""
     physics = hand.physics()
     model, data = physics.model.ptr, physics.data.ptr
     controller = JointLevelController(physics, hand)
@@ -79,7 +82,7 @@ def hold(hand: HandModel, depth: float = 0.0015, duration: float = 3.0, settle: 
 
 
 def measure_hold_slip(settings: ContactSettings, duration: float = 3.0) -> HoldResult:
-    """Creep of the Section 5 ball held for ``duration`` s under ``settings``."""
+    """Creep of the Section 5 ball held by the flat pads for ``duration`` s under ``settings``."""
     return hold(two_finger_ball(settings=settings), duration=duration)[0]
 
 

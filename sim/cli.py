@@ -35,13 +35,12 @@ def add_parser(subparsers) -> None:
         "demo", help="run the closed-loop hand simulation (Section 5 by default)",
         description="Run the CoSAM² pipeline in closed loop against a MuJoCo hand and report the "
                     "pass-bar metrics, time series, figures and optionally a video.")
-    parser.add_argument("--scenario", default="section-5", choices=SCENARIOS,
+    parser.add_argument("--scenario", default="section-5", metavar="{section-5,three-finger}",
                         help="section-5 (default): two flat fingertips, 100 mm lift; three-finger: "
                              "articulated hand, 50 mm lift and 30° turn")
     parser.add_argument("--method", default=None,
-                        help="grasp_forces method of the Grasping Force Generator (default: socp for "
-                             "section-5, bhm for three-finger when available)")
-    parser.add_argument("--law", default=None, choices=LAWS,
+                        help="grasp_forces method of the Grasping Force Generator (default socp)")
+    parser.add_argument("--law", default=None, metavar="{coordinated,individual}",
                         help="coordinated (eqs. 5-7) or individual (eq. 4) motion law (default: coordinated "
                              "for section-5, individual for three-finger)")
     parser.add_argument("--lam", type=float, default=None, help="step size λ of eq. (7) in 1/s (default 0.1)")
@@ -54,8 +53,16 @@ def add_parser(subparsers) -> None:
 
 
 def _config(args):
-    from sim.experiment import ExperimentConfig
+    from sim.experiment import ExperimentConfig, force_methods
 
+    if args.scenario not in SCENARIOS:
+        raise ValueError(f"--scenario must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
+    if args.law is not None and args.law not in LAWS:
+        raise ValueError(f"--law must be one of {', '.join(LAWS)}, got {args.law!r}")
+    if args.method is not None and args.method not in force_methods():
+        raise ValueError(f"--method must be one of {', '.join(force_methods())}, got {args.method!r}")
+    if args.lam is not None and not (math.isfinite(args.lam) and args.lam >= 0):
+        raise ValueError(f"--lam must be a non-negative number, got {args.lam}")
     changes = {}
     if args.method is not None:
         changes["method"] = args.method
@@ -115,7 +122,7 @@ def format_summary(summary: dict) -> str:
     rows = [("scenario", summary["scenario"], ""), ("method / law / λ",
             f"{summary['method']} / {summary['law']} / {summary['lam']:g}", ""),
             ("control rate (Hz) / physics step (s)", f"{summary['control_rate_hz']:g} / {summary['physics_timestep_s']:g}", ""),
-            ("dropped", summary["dropped"], "no")]
+            ("dropped", summary["dropped"], "no"), ("aborted (force solver failed)", summary["aborted"], "no")]
     for key in ("object_position_error_final_m", "object_rotation_error_final_deg", "antipodal_error_final_deg",
                 "force_tracking_error_rel", "max_friction_ratio", "max_slip_m", "quality_initial", "quality_final",
                 "solver_failures"):
@@ -175,4 +182,6 @@ def run(args) -> int:
         raise
     print(format_summary(summary))
     print(f"wrote {', '.join(summary['files'])} to {out}")
-    return 1 if summary["dropped"] else 0
+    if summary["aborted"]:
+        print(f"run aborted: {summary['abort_reason']}")
+    return 1 if summary["dropped"] or summary["aborted"] else 0

@@ -29,7 +29,7 @@ from motion.object_motion import StraightLineMotion, WaypointMotion
 from motion.pipeline import CoSAM2Pipeline, sensed_contacts
 from motion.rigid import exp_so3, log_so3
 from motion.types import SensedState
-from sim.loop import ClosedLoop, LoopConfig, RunLog
+from sim.loop import ClosedLoop, LoopConfig, RunLog, check_forces
 from sim.models import HandModel, three_finger_hand, two_finger_ball
 from sim.sensing import SensorNoise, fingertip_surface, object_surface
 
@@ -44,10 +44,9 @@ def force_methods() -> tuple[str, ...]:
     return tuple(sorted(available_methods()))
 
 
-def default_method(scenario: str) -> str:
-    """``socp`` for Section 5; ``bhm`` (the paper's gradient flow) for the three-finger
-    hand when grasp_forces provides it, else ``socp``."""
-    return "bhm" if scenario == "three-finger" and "bhm" in force_methods() else "socp"
+#: Default Grasping Force Generator of both scenarios.  The issue asks for ``bhm`` on
+#: the three-finger hand; docs/simulation.md says why it is not the default yet.
+DEFAULT_METHOD = "socp"
 
 
 @dataclass(frozen=True)
@@ -63,7 +62,7 @@ class ExperimentConfig:
     """
 
     scenario: str = "section-5"
-    method: str = "socp"
+    method: str = DEFAULT_METHOD
     law: str = "coordinated"
     lam: float = 0.1
     duration: float = 10.0
@@ -103,7 +102,7 @@ class ExperimentConfig:
 
     @classmethod
     def three_finger(cls, **changes) -> "ExperimentConfig":
-        base = dict(scenario="three-finger", method=default_method("three-finger"), law="individual",
+        base = dict(scenario="three-finger", method=DEFAULT_METHOD, law="individual",
                     lam=0.0, duration=6.0, lift=0.05, rotation_deg=30.0, move_time=4.0, k_normal=0.02)
         base.update(changes)
         return cls(**base)
@@ -157,6 +156,7 @@ class Scenario:
         contacts = sensed_contacts(p.object_surface, p.fingertip_surfaces, sensed)
         target = p.object_motion.target(sensed.time, sensed.g_po)
         forces = p.force_generator.forces(contacts, target.wrench)
+        check_forces(forces, sensed.time)
         twists = p.compliance.twists([np.zeros(6)] * len(contacts), forces.fingertip_wrenches,
                                      [f.wrench for f in sensed.fingers])
         return [p.ik.joint_step(i, f.theta, V, f.jacobian, dt)[1] * dt
@@ -288,36 +288,44 @@ def force_tracking_error(series: dict[str, np.ndarray], transient_s: float) -> t
 
 
 def summary(scenario: Scenario, log: RunLog, series: dict[str, np.ndarray]) -> dict:
-    """The pass-bar metrics of issue 5 (docs/simulation.md lists every key)."""
+    """The pass-bar metrics of issue 5 (docs/simulation.md lists every key); metrics of
+    a run with no control tick (aborted during acquisition) are None."""
     config = scenario.config
-    final_pos = series["object_position"][-1] if len(series["time"]) else np.full(3, np.nan)
-    goal = scenario.target_pose
-    track_max, track_rms = force_tracking_error(series, config.transient_s)
+    settings = scenario.hand.settings
     out = dict(
         scenario=config.scenario, method=config.method, law=config.law, lam=config.lam,
-        duration_s=config.duration, simulated_s=float(series["time"][-1] + log.control_dt) if len(series["time"]) else 0.0,
+        duration_s=config.duration, simulated_s=len(log.ticks) * log.control_dt,
         control_rate_hz=1.0 / log.control_dt, physics_timestep_s=log.timestep,
         dropped=bool(log.dropped), drop_reason=log.drop_reason or None, drop_time_s=log.drop_time,
-        object_position_error_final_m=float(np.linalg.norm(final_pos - goal[:3, 3])),
-        object_lift_final_m=float(final_pos[2] - scenario.hand.obj.initial_position[2]),
-        object_rotation_error_final_deg=float(series["object_rotation_error_deg"][-1]) if len(series["time"]) else None,
+        aborted=bool(log.aborted), abort_reason=log.abort_reason or None,
+        object_position_error_final_m=None, object_lift_final_m=None, object_rotation_error_final_deg=None,
         antipodal_error_initial_deg=None, antipodal_error_final_deg=None,
-        force_tracking_error_rel=track_max, force_tracking_error_rel_rms=track_rms,
-        force_tracking_after_s=config.transient_s,
-        max_friction_ratio=float(np.max(series["friction_ratio"])) if len(series["time"]) else None,
-        max_cone_ratio=float(np.max(series["cone_ratio"])) if len(series["time"]) else None,
-        max_slip_m=float(np.max(series["slip"][-1])) if len(series["time"]) else None,
-        quality_initial=float(series["quality"][0]) if len(series["time"]) else None,
-        quality_final=float(series["quality"][-1]) if len(series["time"]) else None,
-        contacts_final_deg=np.degrees(series["alpha_o"][-1]).round(4).tolist() if len(series["time"]) else None,
-        solver_failures=int(np.sum(~series["solver_success"])) if len(series["time"]) else 0,
-        friction_mu=scenario.hand.settings.friction, solver_mu=config.friction_margin * scenario.hand.settings.friction,
-        k_normal=config.k_normal, config=_plain(asdict(config)),
+        force_tracking_error_rel=None, force_tracking_error_rel_rms=None, force_tracking_after_s=config.transient_s,
+        max_friction_ratio=None, max_cone_ratio=None, max_slip_m=None, quality_initial=None, quality_final=None,
+        contacts_final_deg=None, solver_failures=0, friction_mu=settings.friction,
+        solver_mu=config.friction_margin * settings.friction, k_normal=config.k_normal, config=_plain(asdict(config)),
     )
-    if "antipodal_error_deg" in series and len(series["time"]):
+    if "antipodal_error_deg" in series or len(scenario.hand.fingers) == 2:
+        out["quality_optimal"] = 4 * scenario.hand.obj.size[0] ** 2
+    if not len(series["time"]):
+        return out
+    final = series["object_position"][-1]
+    track_max, track_rms = force_tracking_error(series, config.transient_s)
+    out.update(
+        object_position_error_final_m=float(np.linalg.norm(final - scenario.target_pose[:3, 3])),
+        object_lift_final_m=float(final[2] - scenario.hand.obj.initial_position[2]),
+        object_rotation_error_final_deg=float(series["object_rotation_error_deg"][-1]),
+        force_tracking_error_rel=track_max, force_tracking_error_rel_rms=track_rms,
+        max_friction_ratio=float(np.max(series["friction_ratio"])),
+        max_cone_ratio=float(np.max(series["cone_ratio"])),
+        max_slip_m=float(np.max(series["slip"][-1])),
+        quality_initial=float(series["quality"][0]), quality_final=float(series["quality"][-1]),
+        contacts_final_deg=np.degrees(series["alpha_o"][-1]).round(4).tolist(),
+        solver_failures=int(np.sum(~series["solver_success"])),
+    )
+    if "antipodal_error_deg" in series:
         out["antipodal_error_initial_deg"] = float(series["antipodal_error_deg"][0])
         out["antipodal_error_final_deg"] = float(series["antipodal_error_deg"][-1])
-        out["quality_optimal"] = 4 * scenario.hand.obj.size[0] ** 2
     return out
 
 

@@ -67,7 +67,9 @@ class TickRecord:
 
 @dataclass
 class RunLog:
-    """What a run produced: the ticks from t = 0 on, and how it ended."""
+    """What a run produced: the ticks from t = 0 on, and how it ended: ``dropped``
+    (the object was lost) or ``aborted`` (the Grasping Force Generator failed, so the
+    loop had no force to command; ``abort_reason`` holds its status)."""
 
     ticks: list[TickRecord]
     control_dt: float
@@ -75,6 +77,18 @@ class RunLog:
     dropped: bool
     drop_time: float | None
     drop_reason: str
+    aborted: bool = False
+    abort_reason: str = ""
+
+
+class ForceFailure(RuntimeError):
+    """The Grasping Force Generator returned no solution."""
+
+
+def check_forces(result, time: float) -> None:
+    """Raise :class:`ForceFailure` unless the force solver succeeded."""
+    if not result.success:
+        raise ForceFailure(f"Grasping Force Generator failed at t = {time:.3f} s: {result.status}: {result.message}")
 
 
 class ClosedLoop:
@@ -153,6 +167,7 @@ class ClosedLoop:
     def _tick_pipeline(self) -> tuple[ControlCommand, HandReading]:
         sensed = self.sensors.to_sensed_state(self.sensors.sensed_reading())
         command = self.pipeline.step(sensed, self.control_dt)
+        check_forces(command.forces, sensed.time)
         for i, finger in enumerate(command.fingers):
             self.joints.plan(i, finger.theta_dot * self.control_dt, self.substeps)
         return command, self.sensors.read()
@@ -169,12 +184,16 @@ class ClosedLoop:
         self.sensed_qpos[:], self.sensed_qvel[:] = data.qpos, data.qvel
         self.sensors.set_state(self.sensed_qpos, float(data.time))
         n_acquire = int(round(self.config.acquire_s / self.control_dt))
-        for _ in range(n_acquire):
-            if self.acquire is not None:
-                sensed = self.sensors.to_sensed_state(self.sensors.sensed_reading())
-                for i, delta in enumerate(self.acquire(sensed, self.control_dt)):
-                    self.joints.plan(i, delta, self.substeps)
-            self._advance()
+        try:
+            for _ in range(n_acquire):
+                if self.acquire is not None:
+                    sensed = self.sensors.to_sensed_state(self.sensors.sensed_reading())
+                    for i, delta in enumerate(self.acquire(sensed, self.control_dt)):
+                        self.joints.plan(i, delta, self.substeps)
+                self._advance()
+        except ForceFailure as exc:
+            return RunLog([], self.control_dt, float(self.model.opt.timestep), False, None, "",
+                          aborted=True, abort_reason=str(exc))
         data.eq_active[self._weld] = 0
         for i in range(len(self.hand.fingers)):
             self.joints.plan(i, np.zeros(len(self.hand.fingers[i].joints)), 1)
@@ -185,12 +204,15 @@ class ClosedLoop:
         start_height = float(data.xpos[self.sensors.object_body][2])
         ticks: list[TickRecord] = []
         n_ticks = int(round(duration / self.control_dt))
-        dropped, drop_time, reason = False, None, ""
-        for k in range(n_ticks):
+        dropped, drop_time, reason, abort = False, None, "", ""
+        for _ in range(n_ticks):
             try:
                 command, truth = self._tick_pipeline()
             except LostContact as exc:
                 dropped, drop_time, reason = True, float(data.time), str(exc)
+                break
+            except ForceFailure as exc:
+                abort = str(exc)
                 break
             slip, spin = self._sliding(truth)
             ticks.append(TickRecord(float(truth.time), command, truth, slip, spin))
@@ -202,4 +224,5 @@ class ClosedLoop:
             if on_tick is not None:
                 on_tick(self)
         return RunLog(ticks=ticks, control_dt=self.control_dt, timestep=float(self.model.opt.timestep),
-                      dropped=dropped, drop_time=drop_time, drop_reason=reason)
+                      dropped=dropped, drop_time=drop_time, drop_reason=reason, aborted=bool(abort),
+                      abort_reason=abort)

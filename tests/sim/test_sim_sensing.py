@@ -164,3 +164,25 @@ def test_models_reject_bad_values():
     with pytest.raises(ValueError, match="latency"):
         hand = models.two_finger_ball()
         HandSensors(hand.physics(), hand, latency=-1)
+
+
+@pytest.mark.parametrize("obj", ["ball", "box"])
+def test_three_finger_hand_holds_its_objects_and_senses_the_weight(obj):
+    hand = models.three_finger_hand(obj)
+    result, physics, sensors = calibration.hold(hand, depth=0.002, duration=1.0)
+    assert not result.dropped and result.slip < 1e-3
+    np.testing.assert_allclose(result.contact_force_sum, [0.0, 0.0, result.weight], atol=3e-3 * result.weight)
+    reading = sensors.read()
+    centre = reading.g_po[:3, 3]
+    for f, info in zip(reading.fingers, hand.fingers):
+        # Each fingertip sphere touches the surface where its centre's foot lies: the
+        # normal points from the tip centre into the object, and for the box it is a
+        # face normal (±x here: the thumb on the +x face, the two fingers on −x).
+        towards = f.g_pf[:3, 3] - f.contact.point
+        np.testing.assert_allclose(-towards / np.linalg.norm(towards), f.contact.normal, atol=1e-3)
+        if obj == "box":
+            assert abs(abs(f.contact.normal[0]) - 1.0) < 1e-3
+            assert abs(abs(f.contact.point[0] - centre[0]) - hand.obj.size[0]) < 5e-4
+        else:
+            radial = f.contact.point - centre
+            assert np.linalg.norm(radial) == pytest.approx(hand.obj.size[0], abs=5e-4)

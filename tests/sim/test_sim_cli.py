@@ -1,0 +1,79 @@
+"""``cosam demo``: outputs of a short run, and one-line errors that write nothing."""
+
+import json
+import os
+
+import pytest
+
+from cosam.cli import main
+
+
+def _entries(folder):
+    return sorted(os.listdir(folder))
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["--method", "nope"], "--method"),
+    (["--law", "both"], "--law"),
+    (["--scenario", "four-finger"], "--scenario"),
+    (["--duration", "0"], "--duration"),
+    (["--duration", "-2"], "--duration"),
+    (["--lam", "-1"], "--lam"),
+    (["--scenario", "three-finger", "--law", "coordinated"], "--law"),
+])
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, argv, word):
+    out = tmp_path / "demo"
+    assert main(["demo", *argv, "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and word in err and err.startswith("cosam demo: error:")
+    assert _entries(tmp_path) == []
+
+
+def test_unwritable_output_folder_is_one_line(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["demo", "--duration", "0.1", "--out", str(blocker / "demo"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--out" in err
+    assert main(["demo", "--duration", "0.1", "--out", str(blocker), "--no-progress"]) == 2
+    assert _entries(tmp_path) == ["file"]
+
+
+def test_short_demo_writes_summary_series_plots_and_video(tmp_path, capsys):
+    out = tmp_path / "demo"
+    (out).mkdir()
+    (out / "stale.txt").write_text("from an earlier run")
+    assert main(["demo", "--duration", "0.4", "--out", str(out), "--video", "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "antipodal_error_final_deg" in printed and "pass bar" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("dropped", "object_position_error_final_m", "antipodal_error_final_deg", "force_tracking_error_rel",
+                "max_friction_ratio", "max_slip_m", "control_rate_hz"):
+        assert key in summary
+    assert summary["dropped"] is False and summary["control_rate_hz"] == pytest.approx(500.0)
+    expected = {"summary.json", "timeseries.csv", "fig6_contact_trajectories.png", "fig7_desired_forces.png",
+                "fig8_measured_forces.png", "quality.png", "object_error.png", "video.gif"}
+    assert set(_entries(out)) == expected  # the old folder's content was replaced
+    assert _entries(tmp_path) == ["demo"]  # no temporary folders left behind
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    assert len(lines) == 1 + 200 and lines[0].startswith("time_s,")
+    assert (out / "video.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+
+
+def test_a_failing_force_method_aborts_the_run_with_its_status(tmp_path, capsys):
+    import numpy as np
+
+    from grasp_forces import BackendResult, register_method
+
+    @register_method("test-always-infeasible", models={"sf", "pcwf", "fp"}, objectives=("min_normal",))
+    def always_infeasible(problem):
+        return BackendResult(np.zeros(problem.grasp.m), "infeasible", message="test method")
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--method", "test-always-infeasible", "--duration", "0.2", "--out", str(out),
+                 "--no-progress"]) == 1
+    printed = capsys.readouterr().out
+    assert "run aborted" in printed and "infeasible" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["aborted"] is True and summary["dropped"] is False
+    assert summary["object_position_error_final_m"] is None
