@@ -305,7 +305,7 @@ def _planar_two_link_ik(x: float, z: float, l1: float, l2: float) -> tuple[float
     cos_knee = (d2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
     if abs(cos_knee) > 1:
         raise ValueError("fingertip target out of reach")
-    knee = -math.acos(cos_knee)
+    knee = math.acos(cos_knee)
     target_angle = math.atan2(-x, -z)
     offset = math.atan2(l2 * math.sin(knee), l1 + l2 * math.cos(knee))
     return target_angle - offset, knee
