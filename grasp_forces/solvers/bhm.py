@@ -1,0 +1,394 @@
+"""``"bhm"`` and ``"bhm-newton"``: the paper's Grasping Force Generator (Section 3).
+
+Both minimise Φ(P) = tr(W_p P + W_i P⁻¹) (eq. 17, objective ``"bhm"``) over
+P = blockdiag(P_i(x_i), f_max − f_n) ≻ 0 with G x = w (:mod:`grasp_forces.bhm`):
+
+* ``"bhm"``: the discrete projected gradient flow (21) with Armijo steps that keep
+  P ≻ 0, and the projection formed one of three ways (``projection``): ``"direct"``
+  (eq. 20, general inverse), ``"block"`` (A₁₁⁻¹ offline, 6 × 6 Schur complement
+  online) or ``"reduced"`` (in the m force coordinates; the default, the fastest);
+* ``"bhm-newton"``: damped Newton on Φ restricted to {G x = w}, KKT system with G.
+
+Both start from a feasible P₀ ≻ 0: the warm start projected onto G x = w when it stays
+inside the cones, else the least-norm solution plus internal (squeezing) forces
+(notes §4), else the most-interior point of an SOCP; "infeasible" when no contact
+forces strictly inside the cones produce the wrench. Offline data (per contact-model
+structure) and per-grasp data are cached, so a warm-started tick costs a few small
+vector operations and one small LAPACK solve.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+
+import numpy as np
+from scipy.linalg import lapack
+
+from grasp_forces._validate import positive_scalar
+from grasp_forces.bhm import U_DIM, block_projection, direct_projection, reduced_projection, structure
+from grasp_forces.bhm_objective import Weights, interior, objective, p_gradient
+from grasp_forces.cones import soc_map
+from grasp_forces.conic import ConeBlocks, solve_conic
+from grasp_forces.problem import BackendResult, ForceProblem
+from grasp_forces.registry import register_method
+
+PROJECTIONS = ("reduced", "block", "direct")
+
+#: Armijo constant of both line searches (notes §4), and the smallest step tried.
+ARMIJO = 1e-4
+MIN_STEP = 1e-14
+
+#: Singular values of G below this fraction of the largest count as zero (two PCWF
+#: contacts give rank G = 5, notes §4): the dependent rows are dropped.
+RANK_TOL = 1e-10
+
+
+class GraspData:
+    """Per-grasp data: the structure, G in u-coordinates with dependent rows dropped, and its pseudo-inverse."""
+
+    def __init__(self, grasp):
+        self.struct = struct = structure(grasp.contacts)
+        self.f_max = np.array([grasp.contacts[i].f_max for i in struct.slack_contacts], dtype=float)
+        G = grasp._grasp_map
+        U, singular, Vt = np.linalg.svd(struct.u_columns(G))
+        self.rank = r = int((singular > RANK_TOL * singular[0]).sum())
+        self.U_r = U[:, :r].T.copy()
+        self.G_x = self.U_r @ G
+        self.G_u = self.U_r @ struct.u_columns(G)
+        self.pinv = Vt[:r].T / singular[:r]
+        size = U_DIM * struct.k
+        self.kkt = np.zeros((size + r, size + r))
+        self.kkt[:size, size:] = self.G_u.T
+        self.kkt[size:, :size] = self.G_u
+        block = np.arange(U_DIM)
+        rows = U_DIM * np.arange(struct.k)[:, None, None] + block[None, :, None]
+        cols = U_DIM * np.arange(struct.k)[:, None, None] + block[None, None, :]
+        self.h_index = (rows * (size + r) + cols).ravel()
+        self.pad_eye = np.zeros((struct.k, U_DIM, U_DIM))
+        self.pad_eye[:, block, block] = ~struct.real
+        self.has_pads = bool((~struct.real).any())
+        self._objectives: dict = {}
+
+    def objective(self, W_p, W_i):
+        """The cached evaluation of Φ for the default weights, or a fresh one for given weights."""
+        if W_p is None and W_i is None:
+            found = self._objectives.get(None)
+            if found is None:
+                found = self._objectives[None] = objective(self.struct, Weights(self.struct), self.f_max)
+            return found
+        return objective(self.struct, Weights(self.struct, W_p, W_i), self.f_max)
+
+    def reduce_wrench(self, wrench: np.ndarray):
+        """(U_rᵀ w, distance of w from range G)."""
+        w_r = self.U_r @ wrench
+        return w_r, float(np.linalg.norm(wrench - self.U_r.T @ w_r)) if self.rank < 6 else 0.0
+
+
+_GRASP_DATA: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def grasp_data(grasp) -> GraspData:
+    """The cached :class:`GraspData` of a grasp (computed on first use, dropped with the grasp)."""
+    data = _GRASP_DATA.get(grasp)
+    if data is None:
+        data = _GRASP_DATA[grasp] = GraspData(grasp)
+    return data
+
+
+# --- the feasible start (notes §4, "Feasible P₀") ------------------------------------
+def _squeeze_start(data: GraspData, obj, w_r: np.ndarray):
+    """u = u_p + s c: least-norm u_p = G⁺w plus the unit normal pushes c projected onto null(G).
+
+    s doubles until P ≻ 0, then keeps doubling while Φ decreases along the line, so
+    the start is within a factor 2 of the best point on it. None when c is not
+    strictly inside the cones (the squeeze does not help).
+    """
+    struct = data.struct
+    k = struct.k
+    u_p = (data.pinv @ w_r).reshape(k, U_DIM)
+    push = np.zeros((k, U_DIM))
+    push[:, 0] = struct.mu_a
+    c = push - (data.pinv @ (data.G_u @ push.ravel())).reshape(k, U_DIM)
+    if interior(struct, c, np.full(len(data.f_max), math.inf)) is None:
+        return None
+    scale = 1e-3 * (1.0 + np.abs(u_p).max()) / np.abs(c).max()
+    best = None
+    for _ in range(80):
+        u = u_p + scale * c
+        phi = obj.value(u)
+        if best is not None and not phi < best[0]:
+            break
+        if math.isfinite(phi):
+            best = (phi, u)
+        elif best is not None:
+            break
+        scale *= 2.0
+    return None if best is None else best[1]
+
+
+def _margin_start(problem: ForceProblem, data: GraspData, w_r: np.ndarray):
+    """(x, t): max t s.t. G x = w with every block of P(x) ⪰ t I (t ≤ 1 + ‖w‖), an SOCP.
+
+    λ_min(P_i) = μ f_n − ‖(f_t, μ m_n/μ_t)‖ (f_n for FP), so the SOC rows
+    (μ f_n − t, f_t, μ m_n/μ_t) and f_n − t ≥ 0, f_max − f_n − t ≥ 0 say P(x) ⪰ t I.
+    """
+    grasp = problem.grasp
+    m = grasp.m
+    size = m + 1
+    blocks = ConeBlocks.empty()
+    blocks.zero_A.append(np.hstack((data.G_x, np.zeros((data.rank, 1)))))
+    blocks.zero_b.append(w_r)
+    cap = np.zeros((1, size))
+    cap[0, -1] = 1.0
+    blocks.nonneg_A.append(cap)
+    blocks.nonneg_b.append(np.array([1.0 + float(np.linalg.norm(problem.wrench))]))
+    for offset, contact in zip(grasp.offsets, grasp.contacts):
+        n_idx = offset + contact.contact_model.normal_index
+        if contact.model == "fp":
+            row = np.zeros((1, size))
+            row[0, n_idx] = -1.0
+            row[0, -1] = 1.0
+            blocks.nonneg_A.append(row)
+            blocks.nonneg_b.append(np.zeros(1))
+        else:
+            S = soc_map(contact)
+            rows = np.zeros((S.shape[0], size))
+            rows[:, offset : offset + contact.dim] = -S
+            rows[0, -1] = 1.0
+            blocks.soc_A.append(rows)
+            blocks.soc_b.append(np.zeros(S.shape[0]))
+        if contact.f_max is not None:
+            row = np.zeros((1, size))
+            row[0, n_idx] = 1.0
+            row[0, -1] = 1.0
+            blocks.nonneg_A.append(row)
+            blocks.nonneg_b.append(np.array([contact.f_max]))
+    A, b, cones = blocks.assemble(size)
+    q = np.zeros(size)
+    q[-1] = -1.0
+    result = solve_conic(None, q, A, b, cones)
+    if result.status != "optimal":
+        return None, -math.inf
+    return result.x[:m], float(result.x[-1])
+
+
+def feasible_start(problem: ForceProblem, data: GraspData, obj, w_r: np.ndarray):
+    """(u, how) with P(u) ≻ 0 and G_u u = w, or (None, reason) when none exists."""
+    struct = data.struct
+    k = struct.k
+    if problem.warm_start is not None:
+        u = struct.u_from_x(problem.warm_start)
+        u += (data.pinv @ (w_r - data.G_u @ u.ravel())).reshape(k, U_DIM)
+        if interior(struct, u, data.f_max) is not None:
+            return u, "warm"
+    u = _squeeze_start(data, obj, w_r)
+    if u is not None:
+        return u, "squeeze"
+    x, margin = _margin_start(problem, data, w_r)
+    if margin > 1e-9 * (1.0 + float(np.linalg.norm(problem.wrench))):
+        u = struct.u_from_x(x)
+        u += (data.pinv @ (w_r - data.G_u @ u.ravel())).reshape(k, U_DIM)
+        if interior(struct, u, data.f_max) is not None:
+            return u, "max-margin"
+    reason = (
+        "no contact forces strictly inside the friction cones (and below f_max) produce this wrench "
+        f"(largest margin {margin:.3g} N)"
+    )
+    if not problem.grasp.force_closure():
+        reason += "; the grasp is not force closure"
+    return None, reason
+
+
+# --- the two methods ------------------------------------------------------------------
+def _check_options(tol, max_iter, history) -> tuple[float, int]:
+    tol = positive_scalar(tol, "tol")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ValueError(f"max_iter: expected a positive integer, got {max_iter!r}")
+    if not isinstance(history, bool):
+        raise ValueError(f"history: expected True or False, got {history!r}")
+    return tol, int(max_iter)
+
+
+def _prepare(problem: ForceProblem, W_p, W_i):
+    """(data, objective, U_rᵀw, start u, how) or a ready "infeasible" BackendResult."""
+    data = grasp_data(problem.grasp)
+    obj = data.objective(W_p, W_i)
+    w_r, off_range = data.reduce_wrench(problem.wrench)
+    if off_range > 1e-9 * (1.0 + float(np.linalg.norm(problem.wrench))):
+        reason = f"the wrench is not in the range of the grasp map (rank G = {data.rank}; distance {off_range:.3g})"
+        return BackendResult(np.full(problem.grasp.m, np.nan), "infeasible", reason)
+    u, how = feasible_start(problem, data, obj, w_r)
+    if u is None:
+        return BackendResult(np.full(problem.grasp.m, np.nan), "infeasible", how)
+    return data, obj, w_r, u, how
+
+
+def _result(data, u, phi, status, message, iterations, how, history) -> BackendResult:
+    info = {"start": how}
+    if history is not None:
+        info["history"] = {key: np.array(values) for key, values in history.items()}
+    return BackendResult(
+        data.struct.x_from_u(u), status, message, iterations, objective=phi, info=info
+    )
+
+
+def newton(data: GraspData, obj, u: np.ndarray, w_r: np.ndarray, tol: float, max_iter: int, history):
+    """Damped Newton on Φ with G_u u = w_r: (u, Φ, status, message, iterations).
+
+    Each step solves the KKT system [[H, G_uᵀ], [G_u, 0]] [d; λ] = [−∇Φ; w_r − G_u u]
+    (H block diagonal, closed form per contact) with one LAPACK call; the step length
+    halves until P ≻ 0 and Armijo holds. Stops after a full step whose Newton
+    decrement λ² = −∇Φᵀd satisfies λ²/2 ≤ tol (1 + |Φ|).
+    """
+    struct = data.struct
+    size = U_DIM * struct.k
+    state = interior(struct, u, data.f_max)
+    phi = obj.value_at(u, state)
+    for iteration in range(1, max_iter + 1):
+        g, H = obj.derivatives(u, state)
+        if data.has_pads:
+            H += data.pad_eye
+        K = data.kkt.copy()
+        K.reshape(-1)[data.h_index] = H.reshape(-1)
+        rhs = np.concatenate((-g.reshape(-1), w_r - data.G_u @ u.reshape(-1)))
+        _, _, solution, info = lapack.dgesv(K, rhs, overwrite_a=1, overwrite_b=1)
+        if info != 0:
+            return u, phi, "error", f"singular KKT system (LAPACK info {info})", iteration
+        d = solution[:size].reshape(struct.k, U_DIM)
+        decrement = -float(g.reshape(-1) @ solution[:size])
+        converged = 0.5 * decrement <= tol * (1.0 + abs(phi))
+        step = 1.0
+        while True:
+            trial = u + step * d
+            trial_state = interior(struct, trial, data.f_max)
+            if trial_state is not None and (converged or obj.change(u, state, trial, trial_state) <= -ARMIJO * step * decrement):
+                break
+            step *= 0.5
+            if step < MIN_STEP:
+                return u, phi, "error", f"line search failed at Newton decrement {decrement:.3g}", iteration
+        u, state = trial, trial_state
+        phi = obj.value_at(u, state)
+        if history is not None:
+            history["objective"].append(phi)
+            history["decrement"].append(decrement)
+            history["step"].append(step)
+            history["x"].append(struct.x_from_u(u))
+        if converged:
+            return u, phi, "optimal", f"Newton decrement {decrement:.2e}", iteration
+    return u, phi, "max_iter", f"no convergence in {max_iter} Newton iterations", max_iter
+
+
+def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, tol: float, max_iter: int, history, step_rule="bb"):
+    """The discrete flow (21): P ← P + α D, D = unvec(Q vec(P⁻¹W_iP⁻¹ − W_p)).
+
+    α doubles from the previous step, then halves until P + αD ≻ 0 and
+    Φ(P + αD) ≤ Φ(P) − 10⁻⁴ α ‖D‖²_F (notes §4). Stops when ‖D‖_F ≤ tol.
+    """
+    struct = data.struct
+    k = struct.k
+    if projection == "reduced":
+        R = reduced_projection(struct, data.G_u)
+    else:
+        Q = (direct_projection if projection == "direct" else block_projection)(struct, data.G_x)
+    state = interior(struct, u, data.f_max)
+    phi = obj.value_at(u, state)
+    alpha = 1.0
+    metric = struct.metric
+    for iteration in range(1, max_iter + 1):
+        if projection == "reduced":
+            g, _ = obj.derivatives(u, state, hessian=False)
+            d = -(R @ g.reshape(-1)).reshape(k, U_DIM)
+            norm2 = float((d * d * metric).sum())
+        else:
+            x = struct.x_from_u(u)
+            D = Q @ p_gradient(struct, obj.weights, x, data.f_max).reshape(-1, order="F")
+            norm2 = float(D @ D)
+            d = struct.u_from_x(struct.X @ D)
+        if math.sqrt(norm2) <= tol:
+            return u, phi, "optimal", f"‖D‖_F = {math.sqrt(norm2):.2e}", iteration - 1
+        if step_rule == "bb" and iteration > 1:
+            s_vec = u - u_prev
+            y_vec = d_prev - d
+            sy = float((s_vec * y_vec * metric).sum())
+            alpha = float((s_vec * s_vec * metric).sum()) / sy if sy > 0 else 2.0 * alpha
+        else:
+            alpha *= 2.0
+        u_prev, d_prev = u, d
+        while True:
+            trial = u + alpha * d
+            trial_state = interior(struct, trial, data.f_max)
+            if trial_state is not None and obj.change(u, state, trial, trial_state) <= -ARMIJO * alpha * norm2:
+                break
+            alpha *= 0.5
+            if alpha < MIN_STEP:
+                return u, phi, "error", f"step size underflow at ‖D‖_F = {math.sqrt(norm2):.3g}", iteration
+        u, state = trial, trial_state
+        phi = obj.value_at(u, state)
+        if history is not None:
+            history["objective"].append(phi)
+            history["step_norm"].append(math.sqrt(norm2))
+            history["step"].append(alpha)
+            history["x"].append(struct.x_from_u(u))
+    return u, phi, "max_iter", f"no convergence in {max_iter} iterations", max_iter
+
+
+def _history(obj, u, keys):
+    return {"objective": [obj.value(u)], keys: [math.nan], "step": [math.nan], "x": [obj.struct.x_from_u(u)]}
+
+
+@register_method(
+    "bhm",
+    models={"fp", "pcwf", "sf"},
+    objectives=("bhm",),
+    warm_start=True,
+    description="Buss–Hashimoto–Moore projected gradient flow on P ≻ 0 (paper eq. 21)",
+)
+def solve_bhm(
+    problem: ForceProblem,
+    *,
+    W_p=None,
+    W_i=None,
+    projection: str = "reduced",
+    tol: float = 1e-9,
+    max_iter: int = 20000,
+    history: bool = False,
+) -> BackendResult:
+    """The gradient flow (21) with ``projection`` ``"reduced"`` (default), ``"block"`` or ``"direct"``."""
+    tol, max_iter = _check_options(tol, max_iter, history)
+    if projection not in PROJECTIONS:
+        raise ValueError(f"projection: expected one of {PROJECTIONS}, got {projection!r}")
+    prepared = _prepare(problem, W_p, W_i)
+    if isinstance(prepared, BackendResult):
+        return prepared
+    data, obj, _, u, how = prepared
+    record = _history(obj, u, "step_norm") if history else None
+    result = _result(data, *gradient_flow(data, obj, u, projection, tol, max_iter, record), how, record)
+    result.info["projection"] = projection
+    return result
+
+
+@register_method(
+    "bhm-newton",
+    models={"fp", "pcwf", "sf"},
+    objectives=("bhm",),
+    warm_start=True,
+    description="Newton's method on the BHM objective Φ restricted to G x = w",
+)
+def solve_bhm_newton(
+    problem: ForceProblem,
+    *,
+    W_p=None,
+    W_i=None,
+    tol: float = 1e-9,
+    max_iter: int = 50,
+    history: bool = False,
+) -> BackendResult:
+    """Damped Newton on Φ(P(x)) with G x = w; warm-started, a few iterations per tick."""
+    tol, max_iter = _check_options(tol, max_iter, history)
+    prepared = _prepare(problem, W_p, W_i)
+    if isinstance(prepared, BackendResult):
+        return prepared
+    data, obj, w_r, u, how = prepared
+    record = _history(obj, u, "decrement") if history else None
+    return _result(data, *newton(data, obj, u, w_r, tol, max_iter, record), how, record)

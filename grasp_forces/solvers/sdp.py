@@ -1,0 +1,212 @@
+"""``"sdp"``: the friction cones as linear matrix inequalities P_i(x_i) ⪰ 0, solved with cvxpy.
+
+The same blocks as BHM (:func:`grasp_forces.bhm.block_basis`: eq. 13, the SF block of
+the notes, 1 × 1 blocks f_n for FP and f_max − f_n for limits), so this is an exact,
+independent reference for ``"bhm"`` and ``"bhm-newton"``:
+
+* ``objective="bhm"``: Φ = Σ tr(W_p,i P_i) + tr(W_i,i P_i⁻¹) (eq. 17) exactly, the
+  inverse through the Schur-complement LMI [[P_i, R_i], [R_i, Y_i]] ⪰ 0 with
+  R_i = W_i,i^{1/2}, so Y_i ⪰ R_i P_i⁻¹ R_i and min tr Y_i = tr(W_i,i P_i⁻¹);
+  1 × 1 blocks use w/s = ``inv_pos``;
+* ``objective="min_normal"``: Σ f_n subject to P_i ⪰ 0 — the SOCP's problem as an LMI.
+
+:func:`lmi_force_feasibility` is the LMI force-closure / force-feasibility test in
+the manner of Han, Trinkle & Li (IEEE T-RA 16(6), 2000).
+Solver: Clarabel by default (``solver="SCS"`` also works).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from grasp_forces.bhm import block_basis, structure
+from grasp_forces.bhm_objective import Weights
+from grasp_forces.grasp import Grasp
+from grasp_forces.problem import BackendResult, ForceProblem
+from grasp_forces.registry import register_method
+
+SOLVERS = ("CLARABEL", "SCS")
+
+
+def _blocks(grasp: Grasp, x):
+    """The cvxpy expressions of P's blocks: (P_i for every contact, f_max − f_n for every limit)."""
+    blocks, slacks = [], []
+    for s, contact in zip(grasp.slices(), grasp.contacts):
+        E = block_basis(contact)
+        xi = x[s]
+        blocks.append(sum(xi[j] * E[j] for j in range(contact.dim)))
+        if contact.f_max is not None:
+            slacks.append(contact.f_max - xi[contact.contact_model.normal_index])
+    return blocks, slacks
+
+
+def _psd(M):
+    """M ⪰ 0 for a symmetric affine expression (1 × 1: a scalar inequality)."""
+    if M.shape == (1, 1):
+        return M[0, 0] >= 0
+    return 0.5 * (M + M.T) >> 0
+
+
+def _solver_options(solver: str, tol: float, max_iter: int) -> dict:
+    if solver == "CLARABEL":
+        return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": max_iter}
+    return {"eps_abs": tol, "eps_rel": tol, "max_iters": max_iter}
+
+
+def _check_solver(solver) -> str:
+    name = str(solver).upper()
+    if name not in SOLVERS:
+        raise ValueError(f"solver: expected one of {SOLVERS}, got {solver!r}")
+    return name
+
+
+def _bhm_cost(cp, blocks, slacks, weights: Weights):
+    """Φ (eq. 17) with one Schur-complement LMI per block of size > 1; constraints and cost."""
+    constraints, cost = [], 0
+    for P, Wp, Wi in zip(blocks + slacks, weights.p_blocks, weights.i_blocks):
+        if P.shape in ((), (1, 1)):
+            scalar = P if P.shape == () else P[0, 0]
+            cost += Wp[0, 0] * scalar + Wi[0, 0] * cp.inv_pos(scalar)
+            continue
+        size = P.shape[0]
+        values, vectors = np.linalg.eigh(Wi)
+        R = (vectors * np.sqrt(values)) @ vectors.T
+        Y = cp.Variable((size, size), symmetric=True)
+        constraints.append(cp.bmat([[0.5 * (P + P.T), R], [R, Y]]) >> 0)
+        cost += cp.trace(Wp @ P) + cp.trace(Y)
+    return constraints, cost
+
+
+def _run(cp, cvx, solver: str, tol: float, max_iter: int, verbose: bool):
+    """Solve; returns (library status, message, iterations)."""
+    try:
+        cvx.solve(solver=solver, verbose=verbose, **_solver_options(solver, tol, max_iter))
+    except cp.SolverError as exc:
+        return "error", f"cvxpy/{solver}: {exc}", 0
+    stats = cvx.solver_stats
+    iterations = int(stats.num_iters or 0) if stats is not None else 0
+    status = {
+        cp.OPTIMAL: "optimal",
+        cp.OPTIMAL_INACCURATE: "optimal",
+        cp.INFEASIBLE: "infeasible",
+        cp.INFEASIBLE_INACCURATE: "infeasible",
+        cp.USER_LIMIT: "max_iter",
+    }.get(cvx.status, "error")
+    return status, f"cvxpy/{solver}: {cvx.status}", iterations
+
+
+@register_method(
+    "sdp",
+    models={"fp", "pcwf", "sf"},
+    objectives=("bhm", "min_normal"),
+    description="friction cones as LMIs P_i ⪰ 0 via cvxpy: the BHM objective exactly, or min Σ f_n",
+)
+def solve_sdp(
+    problem: ForceProblem,
+    *,
+    W_p=None,
+    W_i=None,
+    solver: str = "CLARABEL",
+    tol: float = 1e-9,
+    max_iter: int = 200,
+    verbose: bool = False,
+) -> BackendResult:
+    """The SDP of ``problem.objective`` (``"bhm"``: Φ with W_p, W_i; ``"min_normal"``: Σ f_n)."""
+    import cvxpy as cp
+
+    solver = _check_solver(solver)
+    grasp = problem.grasp
+    if problem.objective == "min_normal" and (W_p is not None or W_i is not None):
+        raise ValueError("W_p: the weights W_p, W_i belong to the 'bhm' objective only")
+    x = cp.Variable(grasp.m)
+    blocks, slacks = _blocks(grasp, x)
+    constraints = [problem.G @ x == problem.wrench]
+    if problem.objective == "bhm":
+        weights = Weights(structure(grasp.contacts), W_p, W_i)
+        lmis, cost = _bhm_cost(cp, blocks, slacks, weights)
+        constraints += lmis
+    else:
+        constraints += [_psd(P) for P in blocks] + [s >= 0 for s in slacks]
+        cost = cp.sum(x[grasp.normal_indices])
+    cvx = cp.Problem(cp.Minimize(cost), constraints)
+    status, message, iterations = _run(cp, cvx, solver, tol, max_iter, verbose)
+    info = {"backend": f"cvxpy/{solver}"}
+    if status != "optimal" or x.value is None:
+        return BackendResult(np.full(grasp.m, np.nan), status, message, iterations, info=info)
+    value = np.asarray(x.value, dtype=float)
+    if problem.objective == "bhm" and _min_eigenvalue(grasp, value) <= 0.0:
+        return BackendResult(np.full(grasp.m, np.nan), "infeasible", f"{message}; P is singular: "
+                             "no contact forces strictly inside the cones", iterations, info=info)
+    objective = float(cvx.value) if problem.objective == "bhm" else None
+    return BackendResult(value, "optimal", message, iterations, objective=objective, info=info)
+
+
+def _min_eigenvalue(grasp: Grasp, x: np.ndarray) -> float:
+    """λ_min of P(x), every block including the f_max ones."""
+    values = []
+    for s, contact in zip(grasp.slices(), grasp.contacts):
+        E = block_basis(contact)
+        values.append(np.linalg.eigvalsh(np.tensordot(x[s], E, axes=1)).min())
+        if contact.f_max is not None:
+            values.append(contact.f_max - x[s][contact.contact_model.normal_index])
+    return float(min(values))
+
+
+@dataclass
+class LMIFeasibility:
+    """Result of :func:`lmi_force_feasibility`.
+
+    ``margin`` is t* = max t with every block of P(x) ⪰ t I (N): the distance of the
+    best x from the cone boundaries measured by λ_min(P_i) = μ f_n − ‖(f_t, μ m_n/μ_t)‖.
+    ``x`` attains it (NaN when the LMI is infeasible).
+    """
+
+    feasible: bool
+    margin: float
+    x: np.ndarray
+    status: str
+    message: str
+
+
+def lmi_force_feasibility(
+    grasp: Grasp, wrench=None, *, solver: str = "CLARABEL", tol: float = 1e-8, verbose: bool = False
+) -> LMIFeasibility:
+    """Han–Trinkle–Li LMI tests: force closure (``wrench=None``) or force feasibility of a wrench.
+
+    Force closure: rank G = 6 and t* > 0 for max t s.t. G x = 0, Σ f_n = 1,
+    P(x) ⪰ t I (an internal force strictly inside every cone; MLS Prop. 5.2).
+    Force feasibility: t* > 0 for max t s.t. G x = wrench, P(x) ⪰ t I including the
+    f_max blocks, with t ≤ 1 + ‖wrench‖ to keep the problem bounded when internal
+    forces exist. "Feasible" means t* > tol (1 + ‖wrench‖).
+    """
+    import cvxpy as cp
+
+    solver = _check_solver(solver)
+    if not isinstance(grasp, Grasp):
+        raise ValueError(f"grasp: expected a Grasp, got {type(grasp).__name__}")
+    G = grasp.grasp_map()
+    x = cp.Variable(grasp.m)
+    t = cp.Variable()
+    blocks, slacks = _blocks(grasp, x)
+    if wrench is None:
+        w = np.zeros(6)
+        constraints = [G @ x == 0, cp.sum(x[grasp.normal_indices]) == 1]
+        slacks = []
+    else:
+        w = np.asarray(wrench, dtype=float)
+        if w.shape != (6,) or not np.all(np.isfinite(w)):
+            raise ValueError(f"wrench: expected 6 finite numbers, got {wrench!r}")
+        constraints = [G @ x == w, t <= 1.0 + float(np.linalg.norm(w))]
+    constraints += [_psd(P - t * np.eye(P.shape[0])) for P in blocks] + [s >= t for s in slacks]
+    cvx = cp.Problem(cp.Maximize(t), constraints)
+    status, message, _ = _run(cp, cvx, solver, tol, 200, verbose)
+    if status != "optimal" or t.value is None:
+        return LMIFeasibility(False, -np.inf, np.full(grasp.m, np.nan), status, message)
+    margin = float(t.value)
+    feasible = margin > tol * (1.0 + float(np.linalg.norm(w)))
+    if wrench is None and np.linalg.matrix_rank(G) < 6:
+        feasible = False
+        message += "; rank G < 6"
+    return LMIFeasibility(feasible, margin, np.asarray(x.value, dtype=float), status, message)
