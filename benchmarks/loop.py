@@ -1,0 +1,223 @@
+"""``cosam bench loop``: the per-tick cost of the CoSAM² controller, module by module, with and without physics.
+
+The scenarios are the simulation's own (:mod:`sim.experiment`): the Section 5 task
+(2 soft fingers on a ball) and the three-finger hand (3 point contacts with friction).
+Every module of the pipeline is timed in place — the Object Motion Generator
+(``target``), the Coordinated Motion Generator (``fingertip_twists``), the Grasping
+Force Generator (``forces``), the Compliance Motion Controller (``twists``) and the
+Inverse Kinematics (``joint_step``, ``jacobian``) — together with ``pipeline.step``
+itself, whose remainder is the pipeline's own work (contact coordinates from tactile
+data, bookkeeping).
+
+* **physics**: the closed loop in MuJoCo; a tick is the wall time between consecutive
+  ticks (sensing + ``step`` + the physics steps of one control period), sensing timed
+  separately;
+* **no physics**: the sensed states recorded in that run replayed through a fresh
+  pipeline (its warm starts and start times evolve as in the run), so the controller
+  sees realistic states and nothing else runs.
+
+The control rate a tick leaves is 1 / (median tick).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from benchmarks.report import format_time, markdown_table, quartiles, write_csv, write_json
+
+#: (module attribute of the pipeline, its timed methods), in Figure 1's order.
+MODULES = {
+    "object motion": ("object_motion", ("target",)),
+    "coordinated motion": ("coordinator", ("fingertip_twists",)),
+    "force generation": ("force_generator", ("forces",)),
+    "compliance": ("compliance", ("twists",)),
+    "inverse kinematics": ("ik", ("joint_step", "jacobian")),
+}
+#: The part of force generation spent in ``grasp_forces.solve``.
+SOLVE = "  of which solve"
+#: Every part a tick is split into, in table order.
+#: Scenario per number of fingers.
+SCENARIOS = {2: "section-5", 3: "three-finger"}
+
+
+@dataclass
+class TickTimer:
+    """Seconds spent per part in the current tick; ``ticks`` holds one dict per finished tick."""
+
+    current: dict[str, float] = field(default_factory=dict)
+    ticks: list[dict[str, float]] = field(default_factory=list)
+
+    def wrap(self, part: str, func: Callable) -> Callable:
+        """``func`` adding its wall time to ``part`` of the current tick."""
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return func(*args, **kwargs)
+            finally:
+                self.current[part] = self.current.get(part, 0.0) + time.perf_counter() - start
+        return timed
+
+
+def instrument(pipeline, timer: TickTimer, record: list | None = None) -> None:
+    """Time every module of ``pipeline`` and its ``step`` (a tick: module times reset at its start).
+
+    ``record``, when given, collects the sensed states the pipeline is stepped with.
+    """
+    for part, (attribute, methods) in MODULES.items():
+        module = getattr(pipeline, attribute)
+        for name in methods:
+            setattr(module, name, timer.wrap(part, getattr(module, name)))
+    step = pipeline.step
+
+    def timed_step(sensed, dt):
+        if record is not None:
+            record.append(sensed)
+        timer.current = {}
+        start = time.perf_counter()
+        command = step(sensed, dt)
+        timer.current["step"] = time.perf_counter() - start
+        timer.ticks.append(timer.current)
+        return command
+
+    pipeline.step = timed_step
+
+
+@contextmanager
+def solver_timed(timer: TickTimer):
+    """Also time ``grasp_forces.solve`` inside the force generator (the rest of it is building the Grasp)."""
+    import motion.forces
+
+    original = motion.forces.solve
+    motion.forces.solve = timer.wrap(SOLVE, original)
+    try:
+        yield
+    finally:
+        motion.forces.solve = original
+
+
+def _config(fingers: int, method: str, duration: float):
+    from sim.experiment import ExperimentConfig
+
+    if fingers == 2:
+        return ExperimentConfig(method=method, duration=duration)  # Section 5 is the default
+    return ExperimentConfig.three_finger(method=method, duration=duration)
+
+
+def with_physics(fingers: int, method: str, duration: float) -> tuple[list[dict], list, dict]:
+    """(per-tick parts, recorded sensed states, run facts) of a closed-loop run."""
+    from sim.experiment import build, make_loop
+
+    scenario = build(_config(fingers, method, duration))
+    loop = make_loop(scenario)
+    timer, sensed = TickTimer(), []
+    instrument(scenario.pipeline, timer, sensed)
+    for name in ("sensed_reading", "to_sensed_state"):
+        setattr(loop.sensors, name, timer.wrap("sensing", getattr(loop.sensors, name)))
+    stamps: list[float] = []
+    with solver_timed(timer):
+        log = loop.run(duration, on_tick=lambda _: stamps.append(time.perf_counter()))
+    ticks = timer.ticks[: len(stamps)]
+    for tick, (a, b) in zip(ticks[1:], zip(stamps, stamps[1:])):
+        tick["tick"] = b - a
+    facts = {"ticks": len(log.ticks), "dropped": log.dropped, "drop_reason": log.drop_reason,
+             "control_dt_s": log.control_dt, "physics_timestep_s": log.timestep, "substeps": loop.substeps}
+    return ticks[1:], sensed[: len(stamps)], facts
+
+
+def without_physics(fingers: int, method: str, duration: float, states: list) -> list[dict]:
+    """Per-tick parts of a fresh pipeline stepped through the recorded ``states``."""
+    from sim.experiment import build
+
+    scenario = build(_config(fingers, method, duration))
+    timer = TickTimer()
+    instrument(scenario.pipeline, timer)
+    dt = 1.0 / scenario.config.control_rate_hz
+    with solver_timed(timer):
+        for sensed in states:
+            scenario.pipeline.step(sensed, dt)
+    for tick in timer.ticks:
+        tick["tick"] = tick["step"]
+    return timer.ticks[1:]  # the first tick fills the caches
+
+
+def _parts() -> list[str]:
+    """Every part a tick is split into, in table order."""
+    modules = list(MODULES)
+    modules.insert(modules.index("force generation") + 1, SOLVE)
+    return ["sensing", *modules, "pipeline (rest)", "step", "physics + harness (rest)", "tick"]
+
+
+def summarise(ticks: list[dict]) -> dict:
+    """Median, quartiles (s) and share of the median tick of every part, plus the pipeline's own remainder."""
+    for tick in ticks:
+        tick["pipeline (rest)"] = tick["step"] - sum(tick.get(p, 0.0) for p in MODULES)
+        if "sensing" in tick:
+            tick["physics + harness (rest)"] = tick["tick"] - tick["step"] - tick["sensing"]
+    out = {}
+    for part in _parts():
+        values = [t[part] for t in ticks if part in t]
+        if values:
+            q1, median, q3 = quartiles(values)
+            out[part] = {"median_s": median, "q1_s": q1, "q3_s": q3}
+    tick = out["tick"]["median_s"]
+    for part in out.values():
+        part["share"] = part["median_s"] / tick
+    out["control_rate_hz"] = 1.0 / tick
+    return out
+
+
+def run(fingers=(2, 3), methods=("bhm-newton", "socp"), duration: float = 2.0, progress: bool = True) -> list[dict]:
+    """One record per (fingers, method, physics or not)."""
+    from tqdm import tqdm
+
+    records = []
+    jobs = [(f, m) for f in fingers for m in methods]
+    for f, method in tqdm(jobs, desc="bench loop", disable=not progress):
+        ticks, states, facts = with_physics(f, method, duration)
+        replay = without_physics(f, method, duration, states)
+        common = {"fingers": f, "scenario": SCENARIOS[f], "method": method, **facts}
+        records.append({**common, "physics": False, "samples": len(replay), **summarise(replay)})
+        records.append({**common, "physics": True, "samples": len(ticks), **summarise(ticks)})
+    return records
+
+
+def table(records: list[dict]) -> str:
+    """Median time of each part (share of the tick), one column per (fingers, method, physics)."""
+    header = ["part"] + [f"{r['fingers']} fingers, {r['method']}, {'physics' if r['physics'] else 'no physics'}"
+                         for r in records]
+    rows = []
+    for part in _parts():
+        cells = [f"{format_time(r[part]['median_s'])} ({r[part]['share']:.0%})" if part in r else "–" for r in records]
+        rows.append([part, *cells])
+    rows.append(["control rate", *[f"{r['control_rate_hz']:.0f} Hz" for r in records]])
+    rows.append(["ticks measured", *[str(r["samples"]) + (" (dropped)" if r["dropped"] else "") for r in records]])
+    return markdown_table(header, rows)
+
+
+def flat(record: dict) -> dict:
+    """A record with its per-part medians as columns (for the CSV)."""
+    out = {k: v for k, v in record.items() if not isinstance(v, dict)}
+    out.update({f"{k}_median_s": v["median_s"] for k, v in record.items() if isinstance(v, dict)})
+    return out
+
+
+def write(records: list[dict], machine: dict, machine_text: str, out, json_path=None) -> list:
+    """loop.md, loop.csv and loop.json (or ``json_path``) under ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "loop.md").write_text(f"Machine: {machine_text}\n\n{table(records)}\n")
+    write_csv(out / "loop.csv", [flat(r) for r in records])
+    json_path = json_path or out / "loop.json"
+    write_json(json_path, {"machine": machine, "records": records})
+    return [out / "loop.md", out / "loop.csv", json_path]
+
+
+def tick_ok(record: dict) -> bool:
+    """Sanity of a record (for the smoke test): ticks measured, parts non-negative and within the tick."""
+    tick = record["tick"]["median_s"]
+    parts = [record[p]["median_s"] for p in MODULES if p in record]
+    return record["samples"] > 0 and tick > 0 and all(0 <= p <= tick for p in parts) and bool(np.isfinite(tick))

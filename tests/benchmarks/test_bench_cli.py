@@ -1,0 +1,71 @@
+"""Smoke runs of every ``cosam bench`` command in its quickest mode: outputs exist, parse, and are accurate.
+
+No timing is asserted: timings on a shared machine are the benchmark's output, not a test.
+"""
+
+import csv
+import json
+
+import pytest
+
+from benchmarks.loop import tick_ok
+from benchmarks.solvers import accuracy_ok
+from cosam.cli import main
+
+
+def _bench(capsys, *argv) -> str:
+    code = main(["bench", *map(str, argv), "--quick", "--no-progress"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return out
+
+
+def _outputs(out, name):
+    document = json.loads((out / f"{name}.json").read_text())
+    with (out / f"{name}.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert (out / f"{name}.md").read_text().count("|") > 10
+    assert len(rows) == len(document["records"]) > 0
+    assert document["machine"]["cpu_count"] >= 1 and document["machine"]["packages"]["numpy"]
+    return document["records"]
+
+
+def test_bench_solvers(capsys, tmp_path):
+    json_path = tmp_path / "records.json"
+    out = _bench(capsys, "solvers", "--k", "3,4", "--methods", "socp,lp,qp", "--out", tmp_path,
+                 "--json", json_path)
+    assert "socp/clarabel" in out
+    (tmp_path / "solvers.json").write_text(json_path.read_text())
+    records = _outputs(tmp_path, "solvers")
+    for record in records:
+        assert {"method", "k", "model", "median_time_s", "residual", "cone_violation", "warm"} <= set(record)
+        assert accuracy_ok(record), record
+    assert {r["method"] for r in records} == {"socp", "lp", "qp"}
+    assert any(r["warm"] for r in records) and {r["model"] for r in records} == {"pcwf", "sf"}
+    assert (tmp_path / "solvers_time_sf.png").stat().st_size > 1000
+
+
+def test_bench_projection(capsys, tmp_path):
+    _bench(capsys, "projection", "--out", tmp_path)
+    records = _outputs(tmp_path, "projection")
+    assert records[0]["k"] == 2 and records[0]["l"] == 64  # the paper's case: Q ∈ R^{64×64}
+    for record in records:
+        assert record["block_vs_direct_max_abs"] < 1e-10 and record["reduced_vs_direct_max_abs"] < 1e-10
+    assert (tmp_path / "projection_time.png").stat().st_size > 1000
+
+
+def test_bench_loop(capsys, tmp_path):
+    _bench(capsys, "loop", "--methods", "socp", "--out", tmp_path)
+    records = _outputs(tmp_path, "loop")
+    assert {(r["fingers"], r["physics"]) for r in records} == {(2, False), (2, True), (3, False), (3, True)}
+    for record in records:
+        assert tick_ok(record), record
+        assert not record["dropped"]
+
+
+@pytest.mark.parametrize("argv", [["solvers", "--k", "1,x"], ["solvers", "--methods", "nope"],
+                                  ["projection", "--k-max", "1"], ["loop", "--methods", "nope"]])
+def test_bench_bad_options(capsys, tmp_path, argv):
+    assert main(["bench", *argv, "--out", str(tmp_path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cosam bench: error:") and err.count("\n") == 1
