@@ -10,7 +10,6 @@ temporary folder next to ``--out`` and moved into place only when complete.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import shutil

@@ -27,6 +27,7 @@ from motion.forces import GraspForceGenerator
 from motion.kinematics import DLSInverseKinematics, limited_dls_rates
 from motion.object_motion import StraightLineMotion, WaypointMotion
 from motion.pipeline import CoSAM2Pipeline, sensed_contacts
+from motion.quality import ContactDistanceQuality, GraspMapQuality
 from motion.rigid import exp_so3, log_so3
 from motion.types import SensedState
 from sim.loop import ClosedLoop, LoopConfig, RunLog, check_forces
@@ -95,10 +96,6 @@ class ExperimentConfig:
             raise ValueError(f"friction_margin must be in (0, 1], got {self.friction_margin}")
         if not self.k_normal > 0:
             raise ValueError(f"k_normal must be positive, got {self.k_normal}")
-
-    @classmethod
-    def section5(cls, **changes) -> "ExperimentConfig":
-        return cls(**changes)
 
     @classmethod
     def three_finger(cls, **changes) -> "ExperimentConfig":
@@ -193,8 +190,9 @@ def build(config: ExperimentConfig) -> Scenario:
         motion = StraightLineMotion((0.0, 0.0, config.lift), config.move_time, start_pose=start, **common)
     else:
         motion = WaypointMotion([0.0, config.move_time], [start, target], **common)
-    coordinator = CoordinatedMotionGenerator(obj, tips, law=config.law, lam=config.lam, model=model,
-                                             resolution=resolution)
+    quality = ContactDistanceQuality(obj) if len(tips) == 2 else GraspMapQuality(obj, model=model)
+    coordinator = CoordinatedMotionGenerator(obj, tips, quality=quality, law=config.law, lam=config.lam,
+                                             model=model, resolution=resolution)
     forces = GraspForceGenerator(obj, tips, mu=mu, model=model, torsional_mu=torsional, method=config.method)
     pipeline = CoSAM2Pipeline(obj, tips, motion, coordinator, forces, ComplianceMotionController(gains), ik)
     return Scenario(hand=hand, pipeline=pipeline, config=config, target_pose=target, contact_model=model)
@@ -258,8 +256,8 @@ def time_series(scenario: Scenario, log: RunLog) -> dict[str, np.ndarray]:
         friction_ratio = np.where(f_n > 0, f_t / (mu * f_n), np.inf)
         cone_ratio = np.where(f_n > 0, np.sqrt((f_t / mu) ** 2 + (m_n / mu_t) ** 2) / f_n, np.inf) \
             if scenario.contact_model == "sf" else friction_ratio
-    slip_speed = np.array([k.slip_speed for k in ticks])
-    slip = np.cumsum(slip_speed, axis=0) * log.control_dt
+    slip = np.cumsum([k.slip_speed for k in ticks], axis=0) * log.control_dt
+    spin_slip = np.cumsum([k.spin_speed for k in ticks], axis=0) * log.control_dt
     normals = np.array([[f.contact.normal for f in k.truth.fingers] for k in ticks])
     series = dict(time=t, object_position=position, target_position=target,
                   object_position_error=np.linalg.norm(position - target, axis=1),
@@ -268,7 +266,7 @@ def time_series(scenario: Scenario, log: RunLog) -> dict[str, np.ndarray]:
                   alpha_o=alpha_o, alpha_f=alpha_f, psi=psi, x_desired=x_desired, x_measured=x_measured,
                   force_desired_tip=F_desired[:, :, :3], force_measured_tip=F_measured[:, :, :3],
                   normal_force=f_n, tangential_force=f_t, friction_ratio=friction_ratio,
-                  cone_ratio=cone_ratio, slip=slip, solver_success=np.array([k.command.forces.success
+                  cone_ratio=cone_ratio, slip=slip, spin_slip=spin_slip, solver_success=np.array([k.command.forces.success
                                                                               for k in ticks]))
     if len(scenario.hand.fingers) == 2:
         cosine = np.clip(-np.einsum("ij,ij->i", normals[:, 0], normals[:, 1]), -1.0, 1.0)
@@ -301,7 +299,7 @@ def summary(scenario: Scenario, log: RunLog, series: dict[str, np.ndarray]) -> d
         object_position_error_final_m=None, object_lift_final_m=None, object_rotation_error_final_deg=None,
         antipodal_error_initial_deg=None, antipodal_error_final_deg=None,
         force_tracking_error_rel=None, force_tracking_error_rel_rms=None, force_tracking_after_s=config.transient_s,
-        max_friction_ratio=None, max_cone_ratio=None, max_slip_m=None, quality_initial=None, quality_final=None,
+        max_friction_ratio=None, max_cone_ratio=None, max_slip_m=None, max_spin_slip_deg=None, quality_initial=None, quality_final=None,
         contacts_final_deg=None, solver_failures=0, friction_mu=settings.friction,
         solver_mu=config.friction_margin * settings.friction, k_normal=config.k_normal, config=_plain(asdict(config)),
     )
@@ -319,6 +317,7 @@ def summary(scenario: Scenario, log: RunLog, series: dict[str, np.ndarray]) -> d
         max_friction_ratio=float(np.max(series["friction_ratio"])),
         max_cone_ratio=float(np.max(series["cone_ratio"])),
         max_slip_m=float(np.max(series["slip"][-1])),
+        max_spin_slip_deg=float(np.degrees(np.max(series["spin_slip"][-1]))),
         quality_initial=float(series["quality"][0]), quality_final=float(series["quality"][-1]),
         contacts_final_deg=np.degrees(series["alpha_o"][-1]).round(4).tolist(),
         solver_failures=int(np.sum(~series["solver_success"])),

@@ -45,8 +45,8 @@ class SensorNoise:
     """Standard deviations of zero-mean Gaussian sensor noise (0 = ideal sensor).
 
     position: tactile contact location (m); normal: tactile normal direction (rad);
-    force: each component of the measured force (N) and moment (N·m per m of
-    ``torque_scale``); object_position: vision (m); seed: the random generator's seed.
+    force: each component of the measured contact force (N); object_position: vision
+    (m); seed: the random generator's seed.
     """
 
     position: float = 0.0

@@ -82,15 +82,17 @@ def test_larger_step_size_converges_faster(coordinated):
 
 
 def test_two_force_methods_give_the_same_behaviour(coordinated):
+    # socp (interior point on the exact cones, min Σ f_n) and qp (OSQP's ADMM on the
+    # 8-facet pyramid, min ‖x‖²): here the weight is carried along a pyramid edge, so
+    # both reach the same optimum by different algorithms, and the loop must behave alike.
     _, _, socp, _ = coordinated
-    _, _, lp, summary = _run(ExperimentConfig(method="lp", duration=1.5, move_time=2.5))
-    k = len(lp["time"])
+    _, _, qp, summary = _run(ExperimentConfig(method="qp", duration=1.5, move_time=2.5))
+    k = len(qp["time"])
     assert not summary["dropped"]
-    np.testing.assert_allclose(lp["object_position"], socp["object_position"][:k], atol=5e-4)
-    np.testing.assert_allclose(lp["alpha_o"], socp["alpha_o"][:k], atol=math.radians(0.1))
-    # The 8-facet inner pyramid needs a little more squeeze than the exact cone.
-    ratio = lp["normal_force"][-1] / socp["normal_force"][k - 1]
-    assert np.all((ratio > 0.97) & (ratio < 1.15))
+    np.testing.assert_allclose(qp["object_position"], socp["object_position"][:k], atol=5e-4)
+    np.testing.assert_allclose(qp["alpha_o"], socp["alpha_o"][:k], atol=math.radians(0.1))
+    np.testing.assert_allclose(qp["x_desired"], socp["x_desired"][:k], rtol=0.01, atol=1e-3)
+    np.testing.assert_allclose(qp["normal_force"], socp["normal_force"][:k], rtol=0.01)
 
 
 def test_three_finger_hand_lifts_and_turns_the_ball():
