@@ -60,10 +60,13 @@ def test_short_demo_writes_summary_series_plots_and_video(tmp_path, capsys):
     assert (out / "video.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
 
 
-def test_a_failing_force_method_aborts_the_run_with_its_status(tmp_path, capsys):
+def test_a_failing_force_method_aborts_the_run_with_its_status(tmp_path, capsys, monkeypatch):
     import numpy as np
 
-    from grasp_forces import BackendResult, register_method
+    from grasp_forces import BackendResult, available_methods, register_method, registry
+
+    available_methods()  # load the built-ins, then register on a copy undone after the test
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
 
     @register_method("test-always-infeasible", models={"sf", "pcwf", "fp"}, objectives=("min_normal",))
     def always_infeasible(problem):
