@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 from dm_control import mjcf
 
@@ -171,8 +172,6 @@ def _look_rotation(z_axis: np.ndarray, x_axis: np.ndarray) -> np.ndarray:
 
 
 def _quat(rotation: np.ndarray) -> np.ndarray:
-    import mujoco
-
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation).reshape(-1))
     return quat
