@@ -153,9 +153,14 @@ class Structure:
             self.perm[i, : len(pi)] = self.x_offsets[i] + np.array(pi)
             self.sigma[i, : len(pi)] = sigma
         self.real = self.perm < m
+        self._u_positions = np.flatnonzero(self.real.ravel())
+        self._x_positions = self.perm.ravel()[self._u_positions]
+        self._inv_sigma = 1.0 / self.sigma.ravel()[self._u_positions]
         constants = np.array([TRACE_CONSTANTS[model] for model in self.models])
         self.n_b, self.alpha, self.beta = constants[:, 0], constants[:, 1], constants[:, 2]
         self.mu_a = self.sigma[:, 0].copy()
+        self.slack_list = self.slack_contacts.tolist()
+        self.slack_mu_list = self.mu_a[self.slack_contacts].tolist()
 
         # Frobenius metric in u (eq. 18): ‖F_j‖² (the slack block adds (1/μ)² to a); pads 1.
         self.metric = np.ones((k, U_DIM))
@@ -173,11 +178,13 @@ class Structure:
 
     # --- x ↔ u ------------------------------------------------------------------------
     def u_from_x(self, x: np.ndarray) -> np.ndarray:
-        return np.append(x, 0.0)[self.perm] * self.sigma
+        x_ext = np.zeros(self.m + 1)
+        x_ext[: self.m] = x
+        return x_ext[self.perm] * self.sigma
 
     def x_from_u(self, u: np.ndarray) -> np.ndarray:
         x = np.empty(self.m)
-        x[self.perm[self.real]] = u[self.real] / self.sigma[self.real]
+        x[self._x_positions] = u.reshape(-1)[self._u_positions] * self._inv_sigma
         return x
 
     def u_columns(self, G: np.ndarray) -> np.ndarray:

@@ -4,14 +4,17 @@ Two evaluations of the same Φ on P = blockdiag(P_i(u_i), s_j) (:mod:`grasp_forc
 
 * :class:`IsotropicObjective`, closed forms for weights whose diagonal blocks are
   multiples of the identity (the default W_p = W_i = I): from the eigenvalues of each
-  block, tr P_i = n_b a and tr P_i⁻¹ = α/a + β a/q with q = a² − ‖v‖² — a few vector
-  operations over all contacts at once, the hot path of ``"bhm-newton"``;
+  block, tr P_i = n_b a and tr P_i⁻¹ = α/a + β a/q with q = a² − ‖v‖². The hot path of
+  ``"bhm-newton"``; written as scalar code per contact, because for k ≤ 10 contacts a
+  batched numpy version spends its time in per-call overhead (measured at k = 3:
+  2.5 µs scalar vs 33 µs batched for ∇Φ and the Hessian blocks);
 * :class:`MatrixObjective`, any symmetric positive-definite W_p, W_i: batched block
   inverses, ∇_P Φ = W_p − P⁻¹W_iP⁻¹ (eq. 19) pulled back by the u-basis.
 
 Only the diagonal blocks of W_p and W_i enter Φ, because P is block diagonal. Both
-return Φ, ∇_uΦ (k × 4) and the per-contact Hessian blocks (k × 4 × 4); a 1 × 1 f_max
-block s = f_max − a/μ adds p_s s + w_s/s to the contact it limits.
+return Φ, ∇_uΦ (flat, 4k) and the per-contact Hessian blocks (flat, 16k, with 1 on the
+diagonal of padded coordinates so the KKT matrix stays regular); a 1 × 1 f_max block
+s = f_max − a/μ adds p_s s + w_s/s to the contact it limits.
 """
 
 from __future__ import annotations
@@ -24,22 +27,25 @@ from grasp_forces._validate import finite_array
 from grasp_forces.bhm import U_DIM, Structure, u_basis
 
 
-def interior(struct: Structure, u: np.ndarray, f_max: np.ndarray):
-    """(a, s, q, slack) when P(u) ≻ 0, else None: a > 0, q = a² − ‖v‖² > 0, f_max − f_n > 0.
+def interior(struct: Structure, u: np.ndarray, f_max):
+    """(rows of u, s, q, slack) when P(u) ≻ 0, else None: a > 0, q = a² − ‖v‖² > 0, f_max − f_n > 0.
 
     The eigenvalues of P_i are a and a ± ‖v‖ (notes §4), so these closed-form tests
     are the Cholesky test of every block.
     """
-    a = u[:, 0]
-    v = u[:, 1:]
-    s = (v * v).sum(axis=1)
-    q = a * a - s
-    if not (a.min() > 0.0 and q.min() > 0.0):
+    rows = u.tolist()
+    s_list, q_list = [], []
+    for a, v1, v2, v3 in rows:
+        s = v1 * v1 + v2 * v2 + v3 * v3
+        q = a * a - s
+        if not (a > 0.0 and q > 0.0):
+            return None
+        s_list.append(s)
+        q_list.append(q)
+    slack = [f - rows[i][0] / mu for i, mu, f in zip(struct.slack_list, struct.slack_mu_list, f_max)]
+    if slack and not min(slack) > 0.0:
         return None
-    slack = f_max - a[struct.slack_contacts] / struct.mu_a[struct.slack_contacts]
-    if slack.size and not slack.min() > 0.0:
-        return None
-    return a, s, q, slack
+    return rows, s_list, q_list, slack
 
 
 def _weight_matrix(value, n: int, name: str) -> np.ndarray:
@@ -92,29 +98,25 @@ class _Objective:
         self.struct = struct
         self.weights = weights
         self.f_max = f_max
-        self.slack = struct.slack_contacts
-        self.slack_mu = struct.mu_a[self.slack]
+        self.slack = struct.slack_list
+        self.slack_mu = struct.slack_mu_list
+        self.slack_p = weights.slack_p.tolist()
+        self.slack_i = weights.slack_i.tolist()
 
-    def _slack_value(self, slack: np.ndarray) -> float:
+    def _slack_value(self, slack) -> float:
         """p_s s + w_s/s of the f_max blocks (eq. 17 on a 1 × 1 block)."""
-        w = self.weights
-        return float((w.slack_p * slack + w.slack_i / slack).sum()) if slack.size else 0.0
+        return sum(p * x + w / x for p, w, x in zip(self.slack_p, self.slack_i, slack))
 
-    def _slack_change(self, slack: np.ndarray, new_slack: np.ndarray) -> float:
+    def _slack_change(self, slack, new_slack) -> float:
         """Change of p_s s + w_s/s in difference form: (p_s − w_s/(s s')) Δs."""
-        if not slack.size:
-            return 0.0
-        w = self.weights
-        return float(((w.slack_p - w.slack_i / (slack * new_slack)) * (new_slack - slack)).sum())
+        return sum((p - w / (x * y)) * (y - x) for p, w, x, y in zip(self.slack_p, self.slack_i, slack, new_slack))
 
-    def _add_slack_derivatives(self, slack: np.ndarray, g: np.ndarray, H: np.ndarray | None) -> None:
+    def _add_slack_derivatives(self, slack, g, H) -> None:
         """Chain rule through s = f_max − a/μ onto the a-coordinate of each limited contact."""
-        if not slack.size:
-            return
-        w = self.weights
-        g[self.slack, 0] -= (w.slack_p - w.slack_i / slack**2) / self.slack_mu
-        if H is not None:
-            H[self.slack, 0, 0] += 2.0 * w.slack_i / (slack**3 * self.slack_mu**2)
+        for i, mu, p, w, x in zip(self.slack, self.slack_mu, self.slack_p, self.slack_i, slack):
+            g[U_DIM * i] -= (p - w / (x * x)) / mu
+            if H is not None:
+                H[U_DIM * U_DIM * i] += 2.0 * w / (x * x * x * mu * mu)
 
     def value(self, u: np.ndarray) -> float:
         """Φ(P(u)), or +inf when P(u) is not positive definite."""
@@ -123,60 +125,71 @@ class _Objective:
 
 
 class IsotropicObjective(_Objective):
-    """Closed forms for W blocks p_b I, w_b I (module docstring)."""
+    """Closed forms for W blocks p_b I, w_b I (module docstring), per contact in scalar code."""
 
     def __init__(self, struct: Structure, weights: Weights, f_max: np.ndarray):
         super().__init__(struct, weights, f_max)
         k = struct.k
         p = np.array([B[0, 0] for B in weights.p_blocks[:k]])
         w = np.array([B[0, 0] for B in weights.i_blocks[:k]])
-        self.pn = p * struct.n_b
-        self.wa = w * struct.alpha
-        self.wb = w * struct.beta
+        self.constants = list(zip((p * struct.n_b).tolist(), (w * struct.alpha).tolist(), (w * struct.beta).tolist()))
 
     def value_at(self, u: np.ndarray, state) -> float:
         """Φ = Σ p n_b a + w(α/a + β a/q) (eq. 17 from the block eigenvalues)."""
-        a, _, q, slack = state
-        return float((self.pn * a + self.wa / a + self.wb * a / q).sum()) + self._slack_value(slack)
+        rows, _, q_list, slack = state
+        total = self._slack_value(slack)
+        for (pn, wa, wb), row, q in zip(self.constants, rows, q_list):
+            a = row[0]
+            total += pn * a + wa / a + wb * a / q
+        return total
 
     def change(self, u: np.ndarray, state, new: np.ndarray, new_state) -> float:
         """Φ(new) − Φ(u) = Σ pΔa − wαΔa/(a a') + wβ(q Δa − a Δq)/(q q'), Δq = Δa(a + a') − Δs."""
-        a, s, q, slack = state
-        a2, s2, q2, slack2 = new_state
-        da = a2 - a
-        dv = new[:, 1:] - u[:, 1:]
-        ds = (dv * (new[:, 1:] + u[:, 1:])).sum(axis=1)
-        dq = da * (a + a2) - ds
-        terms = self.pn * da - self.wa * da / (a * a2) + self.wb * (q * da - a * dq) / (q * q2)
-        return float(terms.sum()) + self._slack_change(slack, slack2)
+        total = self._slack_change(state[3], new_state[3])
+        for (pn, wa, wb), r, r2, q, q2 in zip(self.constants, state[0], new_state[0], state[2], new_state[2]):
+            a, a2 = r[0], r2[0]
+            da = a2 - a
+            ds = sum((y - x) * (y + x) for x, y in zip(r[1:], r2[1:]))
+            dq = da * (a + a2) - ds
+            total += pn * da - wa * da / (a * a2) + wb * (q * da - a * dq) / (q * q2)
+        return total
 
     def derivatives(self, u: np.ndarray, state, hessian: bool = True):
         """∂Φ/∂a = p n_b − wα/a² − wβ(a² + s)/q², ∂Φ/∂v = 2wβ a v/q²; Hessian blocks below.
 
         ∂²/∂a² = 2wα/a³ + 2wβ a(a² + 3s)/q³, ∂²/∂a∂v = −2wβ(3a² + s) v/q³,
-        ∂²/∂v∂vᵀ = 2wβ a/q² I + 8wβ a v vᵀ/q³ (s = ‖v‖²).
+        ∂²/∂v∂vᵀ = 2wβ a/q² I + 8wβ a v vᵀ/q³ (s = ‖v‖²). A frictionless contact
+        (β = 0) has no v: its padded diagonal is 1.
         """
-        a, s, q, slack = state
-        v = u[:, 1:]
-        iq = 1.0 / q
-        wb_q2 = self.wb * iq * iq
-        c1 = 2.0 * a * wb_q2
-        g = np.empty((self.struct.k, U_DIM))
-        g[:, 0] = self.pn - self.wa / (a * a) - wb_q2 * (a * a + s)
-        g[:, 1:] = c1[:, None] * v
-        H = None
-        if hessian:
-            wb_q3 = wb_q2 * iq
-            H = (4.0 * c1 * iq)[:, None, None] * u[:, :, None] * u[:, None, :]
-            H[:, 0, :] = (-2.0 * wb_q3 * (3.0 * a * a + s))[:, None] * u
-            H[:, 1:, 0] = H[:, 0, 1:]
-            H[:, 0, 0] = 2.0 * self.wa / (a * a * a) + 2.0 * wb_q3 * a * (a * a + 3.0 * s)
-            H[:, _V_DIAG, _V_DIAG] += c1[:, None]
+        rows, s_list, q_list, slack = state
+        g: list = []
+        H: list | None = [] if hessian else None
+        for (pn, wa, wb), (a, v1, v2, v3), s, q in zip(self.constants, rows, s_list, q_list):
+            a2 = a * a
+            iq = 1.0 / q
+            t2 = wb * iq * iq
+            c1 = 2.0 * a * t2
+            g += (pn - wa / a2 - t2 * (a2 + s), c1 * v1, c1 * v2, c1 * v3)
+            if H is None:
+                continue
+            haa = 2.0 * wa / (a2 * a)
+            if wb == 0.0:
+                H += (haa, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+                continue
+            t3 = t2 * iq
+            haa += 2.0 * t3 * a * (a2 + 3.0 * s)
+            e = -2.0 * t3 * (3.0 * a2 + s)
+            c2 = 4.0 * c1 * iq
+            e1, e2, e3 = e * v1, e * v2, e * v3
+            h12, h13, h23 = c2 * v1 * v2, c2 * v1 * v3, c2 * v2 * v3
+            H += (
+                haa, e1, e2, e3,
+                e1, c1 + c2 * v1 * v1, h12, h13,
+                e2, h12, c1 + c2 * v2 * v2, h23,
+                e3, h13, h23, c1 + c2 * v3 * v3,
+            )  # fmt: skip
         self._add_slack_derivatives(slack, g, H)
         return g, H
-
-
-_V_DIAG = np.arange(1, U_DIM)
 
 
 class MatrixObjective(_Objective):
@@ -190,6 +203,8 @@ class MatrixObjective(_Objective):
             Wp = np.array([weights.p_blocks[i] for i in idx])
             Wi = np.array([weights.i_blocks[i] for i in idx])
             self.groups.append((idx, F, Wp, Wi))
+        contact, coordinate = np.nonzero(~struct.real)
+        self.pad_diagonal = U_DIM * U_DIM * contact + (U_DIM + 1) * coordinate
 
     def value_at(self, u: np.ndarray, state) -> float:
         """Φ = Σ_i tr(W_p,i P_i) + tr(W_i,i P_i⁻¹) + f_max blocks (eq. 17)."""
@@ -219,6 +234,10 @@ class MatrixObjective(_Objective):
             g[idx] = np.einsum("kpq,jpq->kj", Wp - Z, F)
             if hessian:
                 H[idx] = 2.0 * np.einsum("kpq,jqr,krs,lsp->kjl", Z, F, B, F, optimize=True)
+        g = g.reshape(-1)
+        if hessian:
+            H = H.reshape(-1)
+            H[self.pad_diagonal] = 1.0
         self._add_slack_derivatives(state[3], g, H)
         return g, H
 

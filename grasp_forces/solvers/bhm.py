@@ -20,6 +20,7 @@ vector operations and one small LAPACK solve.
 from __future__ import annotations
 
 import math
+import operator
 import weakref
 
 import numpy as np
@@ -34,6 +35,8 @@ from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.registry import register_method
 
 PROJECTIONS = ("reduced", "block", "direct")
+#: Trial step of the flow's line search: Barzilai–Borwein, or double the last step (notes §4).
+STEP_RULES = ("bb", "doubling")
 
 #: Armijo constant of both line searches (notes §4), and the smallest step tried.
 ARMIJO = 1e-4
@@ -50,6 +53,7 @@ class GraspData:
     def __init__(self, grasp):
         self.struct = struct = structure(grasp.contacts)
         self.f_max = np.array([grasp.contacts[i].f_max for i in struct.slack_contacts], dtype=float)
+        self.f_max_list = self.f_max.tolist()
         G = grasp._grasp_map
         U, singular, Vt = np.linalg.svd(struct.u_columns(G))
         self.rank = r = int((singular > RANK_TOL * singular[0]).sum())
@@ -79,10 +83,9 @@ class GraspData:
             return found
         return objective(self.struct, Weights(self.struct, W_p, W_i), self.f_max)
 
-    def reduce_wrench(self, wrench: np.ndarray):
-        """(U_rᵀ w, distance of w from range G)."""
-        w_r = self.U_r @ wrench
-        return w_r, float(np.linalg.norm(wrench - self.U_r.T @ w_r)) if self.rank < 6 else 0.0
+    def off_range(self, wrench: np.ndarray, w_r: np.ndarray) -> float:
+        """Distance of w from range G (0 at full rank)."""
+        return float(np.linalg.norm(wrench - self.U_r.T @ w_r)) if self.rank < 6 else 0.0
 
 
 _GRASP_DATA: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -110,7 +113,7 @@ def _squeeze_start(data: GraspData, obj, w_r: np.ndarray):
     push = np.zeros((k, U_DIM))
     push[:, 0] = struct.mu_a
     c = push - (data.pinv @ (data.G_u @ push.ravel())).reshape(k, U_DIM)
-    if interior(struct, c, np.full(len(data.f_max), math.inf)) is None:
+    if interior(struct, c, [math.inf] * len(data.f_max_list)) is None:
         return None
     scale = 1e-3 * (1.0 + np.abs(u_p).max()) / np.abs(c).max()
     best = None
@@ -173,23 +176,28 @@ def _margin_start(problem: ForceProblem, data: GraspData, w_r: np.ndarray):
     return result.x[:m], float(result.x[-1])
 
 
-def feasible_start(problem: ForceProblem, data: GraspData, obj, w_r: np.ndarray):
-    """(u, how) with P(u) ≻ 0 and G_u u = w, or (None, reason) when none exists."""
+def project(data: GraspData, u: np.ndarray, w_r: np.ndarray) -> np.ndarray:
+    """u + G_u⁺(w_r − G_u u): the least-norm correction onto G_u u = w_r."""
+    return u + (data.pinv @ (w_r - data.G_u @ u.reshape(-1))).reshape(u.shape)
+
+
+def feasible_start(problem: ForceProblem, data: GraspData, obj, w_r: np.ndarray, warm: bool = True):
+    """(u, how) with P(u) ≻ 0 and G_u u = w, or (None, reason) when none exists.
+
+    ``warm=False`` skips the warm start (a previous x that failed as a start).
+    """
     struct = data.struct
-    k = struct.k
-    if problem.warm_start is not None:
-        u = struct.u_from_x(problem.warm_start)
-        u += (data.pinv @ (w_r - data.G_u @ u.ravel())).reshape(k, U_DIM)
-        if interior(struct, u, data.f_max) is not None:
+    if warm and problem.warm_start is not None:
+        u = project(data, struct.u_from_x(problem.warm_start), w_r)
+        if interior(struct, u, data.f_max_list) is not None:
             return u, "warm"
     u = _squeeze_start(data, obj, w_r)
     if u is not None:
         return u, "squeeze"
     x, margin = _margin_start(problem, data, w_r)
     if margin > 1e-9 * (1.0 + float(np.linalg.norm(problem.wrench))):
-        u = struct.u_from_x(x)
-        u += (data.pinv @ (w_r - data.G_u @ u.ravel())).reshape(k, U_DIM)
-        if interior(struct, u, data.f_max) is not None:
+        u = project(data, struct.u_from_x(x), w_r)
+        if interior(struct, u, data.f_max_list) is not None:
             return u, "max-margin"
     reason = (
         "no contact forces strictly inside the friction cones (and below f_max) produce this wrench "
@@ -210,22 +218,27 @@ def _check_options(tol, max_iter, history) -> tuple[float, int]:
     return tol, int(max_iter)
 
 
+def _infeasible(problem: ForceProblem, reason: str) -> BackendResult:
+    return BackendResult(np.full(problem.grasp.m, np.nan), "infeasible", reason)
+
+
 def _prepare(problem: ForceProblem, W_p, W_i):
-    """(data, objective, U_rᵀw, start u, how) or a ready "infeasible" BackendResult."""
+    """(data, objective, U_rᵀw) or a ready "infeasible" BackendResult when w ∉ range G."""
     data = grasp_data(problem.grasp)
     obj = data.objective(W_p, W_i)
-    w_r, off_range = data.reduce_wrench(problem.wrench)
-    if off_range > 1e-9 * (1.0 + float(np.linalg.norm(problem.wrench))):
-        reason = f"the wrench is not in the range of the grasp map (rank G = {data.rank}; distance {off_range:.3g})"
-        return BackendResult(np.full(problem.grasp.m, np.nan), "infeasible", reason)
-    u, how = feasible_start(problem, data, obj, w_r)
-    if u is None:
-        return BackendResult(np.full(problem.grasp.m, np.nan), "infeasible", how)
-    return data, obj, w_r, u, how
+    w_r = data.U_r @ problem.wrench
+    off_range = data.off_range(problem.wrench, w_r)
+    if off_range and off_range > 1e-9 * (1.0 + float(np.linalg.norm(problem.wrench))):
+        return _infeasible(
+            problem, f"the wrench is not in the range of the grasp map (rank G = {data.rank}; distance {off_range:.3g})"
+        )
+    return data, obj, w_r
 
 
 def _result(data, u, phi, status, message, iterations, how, history) -> BackendResult:
     info = {"start": how}
+    if status == "infeasible":
+        return BackendResult(np.full(data.struct.m, np.nan), status, message, iterations, info=info)
     if history is not None:
         info["history"] = {key: np.array(values) for key, values in history.items()}
     return BackendResult(
@@ -233,42 +246,63 @@ def _result(data, u, phi, status, message, iterations, how, history) -> BackendR
     )
 
 
-def newton(data: GraspData, obj, u: np.ndarray, w_r: np.ndarray, tol: float, max_iter: int, history):
+def newton(data: GraspData, obj, u: np.ndarray, state, w_r: np.ndarray, tol: float, max_iter: int, history, restart=None):
     """Damped Newton on Φ with G_u u = w_r: (u, Φ, status, message, iterations).
 
     Each step solves the KKT system [[H, G_uᵀ], [G_u, 0]] [d; λ] = [−∇Φ; w_r − G_u u]
     (H block diagonal, closed form per contact) with one LAPACK call; the step length
     halves until P ≻ 0 and Armijo holds. Stops after a full step whose Newton
-    decrement λ² = −∇Φᵀd satisfies λ²/2 ≤ tol (1 + |Φ|).
+    decrement λ² = −∇Φᵀd satisfies λ²/2 ≤ tol (1 + |Φ|); by quadratic convergence the
+    returned point is then far more accurate than tol.
+
+    ``state`` is :func:`interior` of u. ``restart`` given: u is a warm start that need not satisfy G_u u = w_r (the previous
+    tick's optimum). The first step is then the infeasible-start Newton step — the
+    first-order update of the optimum for the new wrench — taken in full if it stays
+    inside the cones; otherwise ``restart()`` supplies a feasible start.
     """
     struct = data.struct
     size = U_DIM * struct.k
-    state = interior(struct, u, data.f_max)
+    f_max = data.f_max_list
     phi = obj.value_at(u, state)
     for iteration in range(1, max_iter + 1):
         g, H = obj.derivatives(u, state)
-        if data.has_pads:
-            H += data.pad_eye
         K = data.kkt.copy()
-        K.reshape(-1)[data.h_index] = H.reshape(-1)
-        rhs = np.concatenate((-g.reshape(-1), w_r - data.G_u @ u.reshape(-1)))
+        K.reshape(-1)[data.h_index] = H
+        rhs = np.empty(size + data.rank)
+        rhs[:size] = g
+        rhs[size:] = data.G_u @ u.reshape(-1) - w_r
         _, _, solution, info = lapack.dgesv(K, rhs, overwrite_a=1, overwrite_b=1)
         if info != 0:
-            return u, phi, "error", f"singular KKT system (LAPACK info {info})", iteration
-        d = solution[:size].reshape(struct.k, U_DIM)
-        decrement = -float(g.reshape(-1) @ solution[:size])
-        converged = 0.5 * decrement <= tol * (1.0 + abs(phi))
-        step = 1.0
-        while True:
-            trial = u + step * d
-            trial_state = interior(struct, trial, data.f_max)
-            if trial_state is not None and (converged or obj.change(u, state, trial, trial_state) <= -ARMIJO * step * decrement):
-                break
-            step *= 0.5
-            if step < MIN_STEP:
-                return u, phi, "error", f"line search failed at Newton decrement {decrement:.3g}", iteration
+            return u, obj.value_at(u, state), "error", f"singular KKT system (LAPACK info {info})", iteration
+        d = solution[:size].reshape(struct.k, U_DIM)  # minus the Newton step
+        decrement = sum(map(operator.mul, g, solution[:size].tolist()))
+        if restart is not None:  # the infeasible-start step: in full, or replaced by a feasible start
+            step, converged = 1.0, False
+            trial = u - d
+            trial_state = interior(struct, trial, f_max)
+            if trial_state is None:
+                trial, how = restart()
+                if trial is None:
+                    return u, math.nan, "infeasible", how, iteration
+                trial_state = interior(struct, trial, f_max)
+            restart = None
+        else:
+            converged = 0.5 * decrement <= tol * (1.0 + abs(phi))
+            step = 1.0
+            while True:
+                trial = u - step * d
+                trial_state = interior(struct, trial, f_max)
+                if trial_state is not None and (
+                    converged or obj.change(u, state, trial, trial_state) <= -ARMIJO * step * decrement
+                ):
+                    break
+                step *= 0.5
+                if step < MIN_STEP:
+                    message = f"line search failed at Newton decrement {decrement:.3g}"
+                    return u, obj.value_at(u, state), "error", message, iteration
         u, state = trial, trial_state
-        phi = obj.value_at(u, state)
+        if history is not None or converged:
+            phi = obj.value_at(u, state)
         if history is not None:
             history["objective"].append(phi)
             history["decrement"].append(decrement)
@@ -276,14 +310,17 @@ def newton(data: GraspData, obj, u: np.ndarray, w_r: np.ndarray, tol: float, max
             history["x"].append(struct.x_from_u(u))
         if converged:
             return u, phi, "optimal", f"Newton decrement {decrement:.2e}", iteration
-    return u, phi, "max_iter", f"no convergence in {max_iter} Newton iterations", max_iter
+    return u, obj.value_at(u, state), "max_iter", f"no convergence in {max_iter} Newton iterations", max_iter
 
 
-def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, tol: float, max_iter: int, history, step_rule="bb"):
+def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, step_rule: str, tol: float, max_iter: int, history):
     """The discrete flow (21): P ← P + α D, D = unvec(Q vec(P⁻¹W_iP⁻¹ − W_p)).
 
-    α doubles from the previous step, then halves until P + αD ≻ 0 and
-    Φ(P + αD) ≤ Φ(P) − 10⁻⁴ α ‖D‖²_F (notes §4). Stops when ‖D‖_F ≤ tol.
+    The trial α is the Barzilai–Borwein step ⟨s, s⟩/⟨s, y⟩ (s = P_k − P_{k−1},
+    y = D_{k−1} − D_k, Frobenius metric) for ``step_rule="bb"``, or twice the previous
+    step for ``"doubling"`` (notes §4); it then halves until P + αD ≻ 0 and
+    Φ(P + αD) ≤ Φ(P) − 10⁻⁴ α ‖D‖²_F, so every step keeps P ≻ 0 and decreases Φ.
+    Stops when ‖D‖_F ≤ tol.
     """
     struct = data.struct
     k = struct.k
@@ -291,14 +328,15 @@ def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, tol: flo
         R = reduced_projection(struct, data.G_u)
     else:
         Q = (direct_projection if projection == "direct" else block_projection)(struct, data.G_x)
-    state = interior(struct, u, data.f_max)
+    f_max = data.f_max_list
+    state = interior(struct, u, f_max)
     phi = obj.value_at(u, state)
     alpha = 1.0
     metric = struct.metric
     for iteration in range(1, max_iter + 1):
         if projection == "reduced":
             g, _ = obj.derivatives(u, state, hessian=False)
-            d = -(R @ g.reshape(-1)).reshape(k, U_DIM)
+            d = -(R @ np.asarray(g)).reshape(k, U_DIM)
             norm2 = float((d * d * metric).sum())
         else:
             x = struct.x_from_u(u)
@@ -317,7 +355,7 @@ def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, tol: flo
         u_prev, d_prev = u, d
         while True:
             trial = u + alpha * d
-            trial_state = interior(struct, trial, data.f_max)
+            trial_state = interior(struct, trial, f_max)
             if trial_state is not None and obj.change(u, state, trial, trial_state) <= -ARMIJO * alpha * norm2:
                 break
             alpha *= 0.5
@@ -350,20 +388,26 @@ def solve_bhm(
     W_p=None,
     W_i=None,
     projection: str = "reduced",
+    step: str = "bb",
     tol: float = 1e-9,
     max_iter: int = 20000,
     history: bool = False,
 ) -> BackendResult:
-    """The gradient flow (21) with ``projection`` ``"reduced"`` (default), ``"block"`` or ``"direct"``."""
+    """The gradient flow (21); ``projection`` ``"reduced"`` (default), ``"block"`` or ``"direct"``, ``step`` rule ``"bb"`` or ``"doubling"``."""
     tol, max_iter = _check_options(tol, max_iter, history)
     if projection not in PROJECTIONS:
         raise ValueError(f"projection: expected one of {PROJECTIONS}, got {projection!r}")
+    if step not in STEP_RULES:
+        raise ValueError(f"step: expected one of {STEP_RULES}, got {step!r}")
     prepared = _prepare(problem, W_p, W_i)
     if isinstance(prepared, BackendResult):
         return prepared
-    data, obj, _, u, how = prepared
+    data, obj, w_r = prepared
+    u, how = feasible_start(problem, data, obj, w_r)
+    if u is None:
+        return _infeasible(problem, how)
     record = _history(obj, u, "step_norm") if history else None
-    result = _result(data, *gradient_flow(data, obj, u, projection, tol, max_iter, record), how, record)
+    result = _result(data, *gradient_flow(data, obj, u, projection, step, tol, max_iter, record), how, record)
     result.info["projection"] = projection
     return result
 
@@ -380,7 +424,7 @@ def solve_bhm_newton(
     *,
     W_p=None,
     W_i=None,
-    tol: float = 1e-9,
+    tol: float = 1e-8,
     max_iter: int = 50,
     history: bool = False,
 ) -> BackendResult:
@@ -389,6 +433,17 @@ def solve_bhm_newton(
     prepared = _prepare(problem, W_p, W_i)
     if isinstance(prepared, BackendResult):
         return prepared
-    data, obj, w_r, u, how = prepared
+    data, obj, w_r = prepared
+    restart = None
+    u = None if problem.warm_start is None else data.struct.u_from_x(problem.warm_start)
+    state = None if u is None else interior(data.struct, u, data.f_max_list)
+    if state is not None:
+        how = "warm"
+        restart = lambda: feasible_start(problem, data, obj, w_r)  # noqa: E731
+    else:
+        u, how = feasible_start(problem, data, obj, w_r)
+        if u is None:
+            return _infeasible(problem, how)
+        state = interior(data.struct, u, data.f_max_list)
     record = _history(obj, u, "decrement") if history else None
-    return _result(data, *newton(data, obj, u, w_r, tol, max_iter, record), how, record)
+    return _result(data, *newton(data, obj, u, state, w_r, tol, max_iter, record, restart), how, record)

@@ -1,0 +1,352 @@
+"""The BHM Grasping Force Generator (paper Section 3): bhm, bhm-newton, and sdp as the reference.
+
+References are independent of the code under test: eigenvalues of the dense blocks,
+I − A⁺A, finite differences of Φ evaluated as a dense trace, the SDP of the same Φ
+(Clarabel), the SOCP's min Σ f_n, and the numbers of notes §4.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grasp_forces import Contact, Grasp, solve
+from grasp_forces.bhm import block_basis, block_projection, direct_projection, reduced_projection, structure
+from grasp_forces.bhm_objective import IsotropicObjective, MatrixObjective, Weights, interior
+from grasp_forces.solvers.bhm import grasp_data
+
+RHO = 0.05
+GRAVITY = np.array([0.0, 0.0, 9.81, 0.0, 0.0, 0.0])
+
+
+def paper_grasp(**extra) -> Grasp:
+    """Two soft fingers at ±y on a 50 mm ball (notes §4; μ = 0.5, μ_t = 5 mm)."""
+    return Grasp(
+        [
+            Contact([0, -RHO, 0], [0, 1, 0], mu=0.5, model="sf", torsional_mu=0.005, **extra),
+            Contact([0, RHO, 0], [0, -1, 0], mu=0.5, model="sf", torsional_mu=0.005, **extra),
+        ]
+    )
+
+
+def mixed_grasp() -> Grasp:
+    """FP, PCWF and SF contacts with two f_max limits: every block kind at once."""
+    return Grasp(
+        [
+            Contact([0, -RHO, 0], [0, 1, 0], mu=0.6, model="pcwf", f_max=40.0),
+            Contact([0, RHO, 0], [0, -1, 0], mu=0.7, model="sf", torsional_mu=0.004, f_max=50.0),
+            Contact([RHO, 0, 0.01], [-1, 0, -0.2], model="fp"),
+            Contact([-RHO, 0.01, 0], [1, 0, 0], mu=0.4, model="pcwf"),
+        ]
+    )
+
+
+def random_grasp(rng: np.random.Generator) -> Grasp:
+    """A force-closure grasp of 2–8 contacts on a ball, FP/PCWF/SF mixed (SF only for 2)."""
+    k = int(rng.integers(2, 9))
+    while True:
+        rho = rng.uniform(0.03, 0.08)
+        contacts = []
+        for _ in range(k):
+            n = rng.normal(size=3)
+            n /= np.linalg.norm(n)
+            model = "sf" if k == 2 else str(rng.choice(["fp", "pcwf", "sf"], p=[0.2, 0.4, 0.4]))
+            mu_t = rng.uniform(0.002, 0.01) if model == "sf" else None
+            contacts.append(Contact(rho * n, -n, mu=rng.uniform(0.3, 1.0), model=model, torsional_mu=mu_t))
+        grasp = Grasp(contacts)
+        if grasp.force_closure():
+            return grasp
+
+
+def random_wrench(rng: np.random.Generator, grasp: Grasp) -> np.ndarray:
+    scale = max(float(np.linalg.norm(c.position)) for c in grasp.contacts)
+    return np.concatenate((5.0 * rng.normal(size=3), 5.0 * scale * rng.normal(size=3)))
+
+
+def dense_phi(grasp: Grasp, x: np.ndarray, W_p: np.ndarray, W_i: np.ndarray) -> float:
+    """tr(W_p P + W_i P⁻¹) (eq. 17) on P assembled densely from the blocks."""
+    blocks = [np.tensordot(x[s], block_basis(c), axes=1) for s, c in zip(grasp.slices(), grasp.contacts)]
+    blocks += [np.array([[c.f_max - x[s][c.contact_model.normal_index]]]) for s, c in zip(grasp.slices(), grasp.contacts) if c.f_max]
+    n = sum(len(B) for B in blocks)
+    P = np.zeros((n, n))
+    o = 0
+    for B in blocks:
+        P[o : o + len(B), o : o + len(B)] = B
+        o += len(B)
+    return float(np.trace(W_p @ P + W_i @ np.linalg.inv(P)))
+
+
+def relative(a, b) -> float:
+    return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / max(np.linalg.norm(b), 1e-300))
+
+
+# --- the blocks and the constraint set (eqs. 13–16) ---------------------------------
+@pytest.mark.parametrize("model", ["fp", "pcwf", "sf"])
+def test_block_positive_definite_exactly_inside_the_cone(model):
+    rng = np.random.default_rng(3)
+    contact = Contact([0, 0, 0], [0, 0, 1], mu=0.6, model=model, torsional_mu=0.01 if model == "sf" else None)
+    grasp = Grasp([contact])
+    for _ in range(2000):
+        x = rng.normal(size=contact.dim) * np.array([1.0, 1.0, 1.0, 0.02][: contact.dim])
+        if model != "fp":
+            x[2] = abs(x[2]) * 1.2
+        eig = np.linalg.eigvalsh(np.tensordot(x, block_basis(contact), axes=1)).min()
+        margin = grasp.cone_margin(x)
+        if abs(margin) > 1e-9:
+            assert (eig > 0) == (margin > 0)
+
+
+def test_paper_case_dimensions_and_projector():
+    grasp = paper_grasp()
+    struct = structure(grasp.contacts)
+    assert (struct.n, struct.l) == (8, 64)
+    A1 = struct.A1.toarray()
+    assert A1.shape == (56, 64) and np.linalg.matrix_rank(A1) == 56
+    A = np.vstack((A1, grasp.grasp_map() @ struct.X))
+    Q = direct_projection(struct, grasp.grasp_map())
+    assert Q.shape == (64, 64)
+    np.testing.assert_allclose(Q @ Q, Q, atol=1e-12)
+    np.testing.assert_allclose(A @ Q, 0.0, atol=1e-12)
+    np.testing.assert_allclose(Q, np.eye(64) - np.linalg.pinv(A) @ A, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.cond((struct.A1 @ struct.A1.T).toarray()), 3 + 2 * np.sqrt(2), rtol=1e-12)
+
+
+@pytest.mark.parametrize("make", [paper_grasp, mixed_grasp])
+def test_three_projections_are_the_same_projector(make):
+    grasp = make()
+    data = grasp_data(grasp)
+    struct = data.struct
+    A = np.vstack((struct.A1.toarray(), data.G_x @ struct.X))
+    reference = np.eye(struct.l) - np.linalg.pinv(A) @ A
+    L_u = struct.u_columns(struct.L)
+    for Q in (
+        direct_projection(struct, data.G_x),
+        block_projection(struct, data.G_x),
+        L_u @ reduced_projection(struct, data.G_u) @ L_u.T,
+    ):
+        np.testing.assert_allclose(Q, reference, atol=1e-12)
+        np.testing.assert_allclose(A @ Q, 0.0, atol=1e-12)
+
+
+def test_affine_map_and_constraint_rows():
+    grasp = mixed_grasp()
+    struct = structure(grasp.contacts)
+    f_max = np.array([40.0, 50.0])
+    x = np.random.default_rng(0).normal(size=grasp.m)
+    P = struct.P_of_x(x, f_max)
+    np.testing.assert_allclose(P, P.T)
+    np.testing.assert_allclose(struct.A1 @ P.reshape(-1, order="F"), struct.q1(f_max), atol=1e-13)
+    np.testing.assert_allclose(struct.x_of_P(P), x, atol=1e-13)
+    assert np.linalg.matrix_rank(struct.A1.toarray()) == struct.l - struct.m
+    np.testing.assert_allclose(P[-2:, -2:], np.diag(f_max - x[[2, 5]]))
+
+
+# --- Φ and its derivatives ----------------------------------------------------------
+@pytest.mark.parametrize("weights", ["identity", "scalar", "general"])
+def test_gradient_and_hessian_match_finite_differences(weights):
+    grasp = mixed_grasp()
+    struct = structure(grasp.contacts)
+    n = struct.n
+    rng = np.random.default_rng(5)
+    W = {"identity": (None, None), "scalar": (2.0, 0.5)}.get(weights)
+    if W is None:
+        A, B = rng.normal(size=(2, n, n))
+        W = (A @ A.T + np.eye(n), B @ B.T + np.eye(n))
+    w = Weights(struct, *W)
+    f_max = np.array([40.0, 50.0])
+    classes = [MatrixObjective] + ([IsotropicObjective] if w.isotropic else [])
+    x = np.array([0.3, -0.2, 6.0, 0.1, 0.4, 7.0, 0.002, 5.0, 0.5, 0.1, 4.0])
+    u = struct.u_from_x(x)
+    for cls in classes:
+        obj = cls(struct, w, f_max)
+        state = interior(struct, u, f_max.tolist())
+        assert obj.value_at(u, state) == pytest.approx(dense_phi(grasp, x, w.W_p, w.W_i), rel=1e-12)
+        g, H = obj.derivatives(u, state)
+        g = np.reshape(g, (-1, 4))
+        H = np.reshape(H, (-1, 4, 4))
+        eps = 1e-6
+        for i, j in zip(*np.nonzero(struct.real)):
+            step = np.zeros_like(u)
+            step[i, j] = eps
+            plus, minus = u + step, u - step
+            fd = (obj.value(plus) - obj.value(minus)) / (2 * eps)
+            assert g[i, j] == pytest.approx(fd, rel=1e-6, abs=1e-7)
+            g_plus = np.reshape(obj.derivatives(plus, interior(struct, plus, f_max.tolist()), False)[0], (-1, 4))
+            g_minus = np.reshape(obj.derivatives(minus, interior(struct, minus, f_max.tolist()), False)[0], (-1, 4))
+            np.testing.assert_allclose(H[i, :, j][struct.real[i]], ((g_plus - g_minus)[i] / (2 * eps))[struct.real[i]],
+                                       rtol=1e-5, atol=1e-6)
+        trial = u * 1.001
+        change = obj.change(u, state, trial, interior(struct, trial, f_max.tolist()))
+        assert change == pytest.approx(obj.value(trial) - obj.value(u), rel=1e-8)
+
+
+# --- the paper's case ---------------------------------------------------------------
+@pytest.mark.parametrize("method", ["bhm", "bhm-newton"])
+def test_paper_case_optimum(method):
+    """Notes §4: x_i = (4.905, 0, 11.227, 0) N, Φ = 50.934 (Nelder–Mead); tangential = m g / 2."""
+    sol = solve(paper_grasp(), GRAVITY, method)
+    assert sol.success
+    assert sol.objective == pytest.approx(50.934, abs=5e-4)
+    np.testing.assert_allclose(np.abs(sol.x[[1, 5]]), 9.81 / 2, rtol=1e-9)
+    np.testing.assert_allclose(sol.normal_forces, 11.227, atol=5e-4)
+    assert sol.objective == pytest.approx(dense_phi(sol.grasp, sol.x, np.eye(8), np.eye(8)), rel=1e-12)
+
+
+@pytest.mark.parametrize("make, wrench", [(paper_grasp, GRAVITY), (mixed_grasp, np.array([1.0, 2.0, 9.81, 0.05, -0.1, 0.02]))])
+@pytest.mark.parametrize("step", ["bb", "doubling"])
+def test_three_projections_give_identical_iterates(make, wrench, step):
+    """The same iterates to 1e-10 over the first 30 iterations (the paper's case converges within them).
+
+    Later, once α‖D‖² nears the round-off of Φ, a line-search decision can flip
+    between projections whose Q differ by 1e-14; the iterates then re-converge.
+    """
+    grasp = make()
+    runs = [solve(grasp, wrench, "bhm", projection=p, history=True, step=step, max_iter=30) for p in ("direct", "block", "reduced")]
+    reference = runs[0].info["history"]
+    for sol in runs:
+        history = sol.info["history"]
+        assert sol.iterations == runs[0].iterations
+        np.testing.assert_allclose(history["x"], reference["x"], atol=1e-10)
+        np.testing.assert_allclose(history["objective"], reference["objective"], rtol=1e-12)
+    assert np.all(np.diff(reference["objective"]) <= 1e-13 * reference["objective"][0])
+
+
+# --- random force-closure grasps ----------------------------------------------------
+@pytest.fixture(scope="module")
+def random_cases():
+    rng = np.random.default_rng(2024)
+    cases = []
+    for _ in range(100):
+        grasp = random_grasp(rng)
+        cases.append((grasp, random_wrench(rng, grasp)))
+    return cases
+
+
+def test_random_grasps_bhm_newton_and_sdp_agree(random_cases):
+    """All 100 grasps: the flow, Newton and the SDP of the same Φ (Clarabel) agree; Newton ≤ 15 cold iterations."""
+    for grasp, wrench in random_cases:
+        reference = solve(grasp, wrench, "sdp", objective="bhm")
+        assert reference.success, reference
+        for method in ("bhm", "bhm-newton"):
+            sol = solve(grasp, wrench, method)
+            assert sol.success, sol
+            assert sol.objective == pytest.approx(reference.objective, rel=1e-6)
+            assert relative(sol.x, reference.x) <= 1e-4
+            n = structure(grasp.contacts).n
+            assert sol.objective == pytest.approx(dense_phi(grasp, sol.x, np.eye(n), np.eye(n)), rel=1e-12)
+            if method == "bhm-newton":
+                assert sol.iterations <= 15
+
+
+def test_warm_start_after_a_small_wrench_change_takes_at_most_three_iterations(random_cases):
+    rng = np.random.default_rng(7)
+    for grasp, wrench in random_cases[:40]:
+        previous = solve(grasp, wrench, "bhm-newton")
+        changed = wrench * (1.0 + 1e-3 * rng.normal(size=6))
+        sol = solve(grasp, changed, "bhm-newton", warm_start=previous)
+        assert sol.success and sol.info["start"] == "warm"
+        assert sol.iterations <= 3
+        cold = solve(grasp, changed, "bhm-newton")
+        assert relative(sol.x, cold.x) <= 1e-5
+        assert sol.objective == pytest.approx(cold.objective, rel=1e-10)
+
+
+def test_small_inverse_weight_approaches_the_minimum_normal_force():
+    """W_i → 0 and tr(W_p P) = Σ f_n (W_p = I/(n_b μ) per block): Φ → min Σ f_n of the SOCP."""
+    grasp = Grasp(
+        [
+            Contact([RHO * np.cos(t), RHO * np.sin(t), 0], [-np.cos(t), -np.sin(t), 0], mu=0.5, model="pcwf")
+            for t in 2 * np.pi * np.arange(3) / 3
+        ]
+    )
+    wrench = np.array([1.0, -0.5, 9.81, 0.02, 0.01, 0.0])
+    socp = solve(grasp, wrench, "socp", objective="min_normal").objective
+    W_p = np.eye(9) / (3 * 0.5)
+    gaps = []
+    for w_i in (1e-2, 1e-4, 1e-6):
+        sol = solve(grasp, wrench, "bhm-newton", W_p=W_p, W_i=w_i)
+        assert sol.success
+        gaps.append(sol.normal_forces.sum() - socp)
+    assert 0 < gaps[2] < gaps[1] < gaps[0]
+    assert gaps[2] <= 1e-2 * socp
+    flow = solve(grasp, wrench, "bhm", W_p=W_p, W_i=1e-2)
+    newton = solve(grasp, wrench, "bhm-newton", W_p=W_p, W_i=1e-2)
+    assert flow.objective == pytest.approx(newton.objective, rel=1e-8)
+
+
+def test_rank_five_grasp_two_point_contacts():
+    """Two PCWF contacts: rank G = 5 (notes §4); the dependent row is dropped, not a crash."""
+    grasp = Grasp([Contact([0, -RHO, 0], [0, 1, 0], mu=0.5), Contact([0, RHO, 0], [0, -1, 0], mu=0.5)])
+    assert grasp_data(grasp).rank == 5
+    reference = solve(grasp, GRAVITY, "sdp")
+    for method in ("bhm", "bhm-newton"):
+        sol = solve(grasp, GRAVITY, method)
+        assert sol.success
+        assert sol.objective == pytest.approx(reference.objective, rel=1e-6)
+    torque_about_axis = np.array([0, 0, 0, 0, 0.1, 0])
+    for method in ("bhm", "bhm-newton", "sdp"):
+        assert solve(grasp, torque_about_axis, method).status == "infeasible"
+
+
+def test_normal_force_limits_as_one_by_one_blocks():
+    free = solve(paper_grasp(), GRAVITY, "bhm-newton")
+    limited_grasp = paper_grasp(f_max=11.5)
+    reference = solve(limited_grasp, GRAVITY, "sdp")
+    for method in ("bhm", "bhm-newton"):
+        sol = solve(limited_grasp, GRAVITY, method)
+        assert sol.success and np.all(sol.normal_forces < 11.5)
+        assert sol.objective == pytest.approx(reference.objective, rel=1e-6)
+        assert relative(sol.x, reference.x) <= 1e-4
+        assert sol.objective == pytest.approx(dense_phi(limited_grasp, sol.x, np.eye(10), np.eye(10)), rel=1e-12)
+    assert not np.allclose(free.normal_forces, solve(limited_grasp, GRAVITY, "bhm-newton").normal_forces)
+
+
+def infeasible_cases():
+    pull = Grasp([Contact([0, 0, 0], [0, 0, 1], mu=0.5)])
+    three_fp = Grasp([Contact([RHO * np.cos(t), RHO * np.sin(t), 0], [-np.cos(t), -np.sin(t), 0], model="fp") for t in (0.0, 2.0, 4.0)])
+    return [
+        ("pulling on one contact", pull, np.array([0, 0, -1.0, 0, 0, 0])),
+        ("frictionless, tangential load", three_fp, np.array([0, 0, 1.0, 0, 0, 0])),
+        ("f_max too low", paper_grasp(f_max=9.0), GRAVITY),
+    ]
+
+
+@pytest.mark.parametrize("name, grasp, wrench", infeasible_cases())
+@pytest.mark.parametrize("method, objective", [("bhm", None), ("bhm-newton", None), ("sdp", "bhm"), ("sdp", "min_normal")])
+def test_infeasible_from_every_method(name, grasp, wrench, method, objective):
+    sol = solve(grasp, wrench, method, objective)
+    assert sol.status == "infeasible", (name, sol)
+    assert np.all(np.isnan(sol.x))
+
+
+def test_infeasible_reason_names_force_closure():
+    grasp = Grasp([Contact([0, 0, 0], [0, 0, 1], mu=0.5)])
+    sol = solve(grasp, [0, 0, -1.0, 0, 0, 0], "bhm-newton")
+    assert "not force closure" in sol.message
+
+
+def test_history_records_every_iteration():
+    sol = solve(paper_grasp(), GRAVITY, "bhm-newton", history=True)
+    history = sol.info["history"]
+    assert len(history["objective"]) == sol.iterations + 1
+    assert history["x"].shape == (sol.iterations + 1, 8)
+    assert history["objective"][-1] == pytest.approx(sol.objective)
+
+
+@pytest.mark.parametrize(
+    "method, options, name",
+    [
+        ("bhm", {"projection": "fast"}, "projection"),
+        ("bhm", {"step": "big"}, "step"),
+        ("bhm", {"tol": -1.0}, "tol"),
+        ("bhm-newton", {"max_iter": 0}, "max_iter"),
+        ("bhm-newton", {"history": "yes"}, "history"),
+        ("bhm-newton", {"W_p": np.eye(3)}, "W_p"),
+        ("bhm-newton", {"W_i": -np.eye(8)}, "W_i"),
+        ("bhm", {"W_i": np.triu(np.ones((8, 8)))}, "W_i"),
+        ("sdp", {"solver": "mosek"}, "solver"),
+    ],
+)
+def test_bad_options_name_the_option(method, options, name):
+    with pytest.raises(ValueError, match=name):
+        solve(paper_grasp(), GRAVITY, method, **options)
