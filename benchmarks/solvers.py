@@ -10,7 +10,8 @@ of the successful solves, and the relative objective gap to a tight-tolerance
 reference of the same objective (:data:`REFERENCES`).
 
 Slow variants are capped: once a variant's median solve time exceeds
-``Settings.cap_s`` at some k, larger k are skipped for it and listed as capped.
+``Settings.cap_s`` at some k, larger k are skipped for it and listed as capped (as is a
+variant whose backend raises, from that k on).
 """
 
 from __future__ import annotations
@@ -133,6 +134,15 @@ def variants(methods: tuple[str, ...] | None = None) -> list[Variant]:
     return out
 
 
+def _reference_value(grasp: Grasp, wrench: np.ndarray, method: str, objective: str, options: dict) -> float:
+    """The reference objective value, NaN when the reference solve fails or raises."""
+    try:
+        sol = solve(grasp, wrench, method, objective, **options)
+    except Exception:  # a broken reference leaves the gaps unknown, not the run aborted
+        return math.nan
+    return sol.objective if sol.success else math.nan
+
+
 @dataclass
 class Instances:
     """The grasps and wrench sequences of one (k, model) cell, shared by every variant."""
@@ -157,8 +167,7 @@ class Instances:
             if method in available_methods():
                 for g, (grasp, ws) in enumerate(zip(self.grasps, self.wrenches)):
                     for j, w in enumerate(ws):
-                        sol = solve(grasp, w, method, objective, **options)
-                        values[g, j] = sol.objective if sol.success else math.nan
+                        values[g, j] = _reference_value(grasp, w, method, objective, options)
             self.references[objective] = values
         return self.references[objective]
 
@@ -300,7 +309,13 @@ def run(settings: Settings, progress: bool = True) -> Result:
                 capped.append({"label": variant.label, "objective": variant.objective, "model": model, "from_k": k,
                                "reason": stopped[key]})
                 continue
-            cold, warm = measure(variant, instances, settings)
+            try:
+                cold, warm = measure(variant, instances, settings)
+            except Exception as exc:  # a backend that raises is reported, and not run again at larger k
+                stopped[key] = f"raised {type(exc).__name__}: {exc}"
+                capped.append({"label": variant.label, "objective": variant.objective, "model": model, "from_k": k,
+                               "reason": stopped[key]})
+                continue
             records.append(record(variant, instances, cold, False))
             if warm is not None and warm.time:
                 records.append(record(variant, instances, warm, True))

@@ -107,7 +107,7 @@ def markdown(result: Result, machine: str) -> str:
 
 
 def plots(result: Result, out: Path) -> list[Path]:
-    """One PNG per contact model: a log-log panel of time vs k per objective (warm dashed)."""
+    """One PNG per contact model measured at ≥ 2 k: a log-log panel of time vs k per objective (warm dashed)."""
     paths = []
     for model in result.settings.models:
         panels: dict[str, dict] = defaultdict(dict)
@@ -116,6 +116,8 @@ def plots(result: Result, out: Path) -> list[Path]:
             if len(ks) >= 2:
                 label, objective, warm = key
                 panels[f"objective {objective}"][label + (" warm" if warm else "")] = (ks, times, "--" if warm else "-")
+        if not panels:  # a single k: no curve to draw
+            continue
         path = out / f"solvers_time_{model}.png"
         loglog_plot(path, f"Median solve time vs number of contacts k ({model})", dict(panels),
                     "contacts k", "median solve time (s)")

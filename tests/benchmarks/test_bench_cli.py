@@ -11,6 +11,7 @@ import pytest
 from benchmarks.loop import tick_ok
 from benchmarks.solvers import accuracy_ok
 from cosam.cli import main
+from grasp_forces import available_methods
 
 
 def _bench(capsys, *argv) -> str:
@@ -32,15 +33,14 @@ def _outputs(out, name):
 
 def test_bench_solvers(capsys, tmp_path):
     json_path = tmp_path / "records.json"
-    out = _bench(capsys, "solvers", "--k", "3,4", "--methods", "socp,lp,qp", "--out", tmp_path,
-                 "--json", json_path)
+    out = _bench(capsys, "solvers", "--k", "3,4", "--out", tmp_path, "--json", json_path)
     assert "socp/clarabel" in out
     (tmp_path / "solvers.json").write_text(json_path.read_text())
     records = _outputs(tmp_path, "solvers")
     for record in records:
         assert {"method", "k", "model", "median_time_s", "residual", "cone_violation", "warm"} <= set(record)
         assert accuracy_ok(record), record
-    assert {r["method"] for r in records} == {"socp", "lp", "qp"}
+    assert {r["method"] for r in records} == set(available_methods())  # every registered method ran
     assert any(r["warm"] for r in records) and {r["model"] for r in records} == {"pcwf", "sf"}
     assert (tmp_path / "solvers_time_sf.png").stat().st_size > 1000
 
