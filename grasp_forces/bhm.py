@@ -153,6 +153,10 @@ class Structure:
             self.perm[i, : len(pi)] = self.x_offsets[i] + np.array(pi)
             self.sigma[i, : len(pi)] = sigma
         self.real = self.perm < m
+        # (row, col) of every Hessian-block entry in the 4k × 4k top-left of the KKT matrix, row-major per block.
+        offsets = U_DIM * np.arange(k)[:, None] + np.arange(U_DIM)
+        self.block_rows = np.repeat(offsets, U_DIM, axis=1).ravel()
+        self.block_cols = np.tile(offsets, (1, U_DIM)).ravel()
         self._u_positions = np.flatnonzero(self.real.ravel())
         self._x_positions = self.perm.ravel()[self._u_positions]
         self._inv_sigma = 1.0 / self.sigma.ravel()[self._u_positions]

@@ -65,21 +65,15 @@ class GraspData:
         self.kkt = np.zeros((size + r, size + r))
         self.kkt[:size, size:] = self.G_u.T
         self.kkt[size:, :size] = self.G_u
-        block = np.arange(U_DIM)
-        rows = U_DIM * np.arange(struct.k)[:, None, None] + block[None, :, None]
-        cols = U_DIM * np.arange(struct.k)[:, None, None] + block[None, None, :]
-        self.h_index = (rows * (size + r) + cols).ravel()
-        self.pad_eye = np.zeros((struct.k, U_DIM, U_DIM))
-        self.pad_eye[:, block, block] = ~struct.real
-        self.has_pads = bool((~struct.real).any())
-        self._objectives: dict = {}
+        self.h_index = struct.block_rows * (size + r) + struct.block_cols
 
     def objective(self, W_p, W_i):
-        """The cached evaluation of Φ for the default weights, or a fresh one for given weights."""
+        """The evaluation of Φ: cached per structure and f_max for the default weights."""
         if W_p is None and W_i is None:
-            found = self._objectives.get(None)
+            key = (self.struct.key, tuple(self.f_max_list))
+            found = _DEFAULT_OBJECTIVES.get(key)
             if found is None:
-                found = self._objectives[None] = objective(self.struct, Weights(self.struct), self.f_max)
+                found = _DEFAULT_OBJECTIVES[key] = objective(self.struct, Weights(self.struct), self.f_max)
             return found
         return objective(self.struct, Weights(self.struct, W_p, W_i), self.f_max)
 
@@ -89,6 +83,7 @@ class GraspData:
 
 
 _GRASP_DATA: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_DEFAULT_OBJECTIVES: dict = {}
 
 
 def grasp_data(grasp) -> GraspData:

@@ -1,0 +1,132 @@
+"""BHM speed: forming the projection (paper's case and k ≤ 10), and the warm-started Newton tick vs the SOCP.
+
+(a) Projection formation, direct vs block inverse vs reduced, as ratios within one run
+    (:func:`benchmarks.projection.measure`); the paper reports 3 s → 80 ms for k = 2
+    soft fingers on a 33 MHz MC68040.
+(b) The controller's tick: ``solve(..., "bhm-newton", warm_start=previous)`` after a
+    small change of the wrench, against ``solve(..., "socp")`` (Clarabel direct) on the
+    same wrench, interleaved so both see the same machine load; the wall time of the
+    whole ``solve`` call (validation and the library's own checks included). With
+    ``new_grasp`` a fresh :class:`Grasp` is built every tick (as when contacts roll),
+    so the per-grasp setup is timed too.
+
+``python -m benchmarks.bhm_speed [--quick]`` prints both tables; :func:`run` returns the
+records. Timings on a shared machine are noisy: medians and ratios of one run only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from benchmarks.projection import measure as projection_record
+from benchmarks.report import markdown_table
+from grasp_forces import Contact, Grasp, solve
+
+
+def tick_grasp(k: int, model: str, radius: float = 0.05) -> Grasp:
+    """k contacts around a ball, 2π/k apart, at latitudes ±15° alternately (μ = 0.5, μ_t = 5 mm)."""
+    contacts = []
+    for i in range(k):
+        azimuth, latitude = 2 * math.pi * i / k, math.radians(15 if i % 2 else -15)
+        u = np.array([math.cos(latitude) * math.cos(azimuth), math.cos(latitude) * math.sin(azimuth), math.sin(latitude)])
+        contacts.append(Contact(radius * u, -u, mu=0.5, model=model, torsional_mu=0.005 if model == "sf" else None))
+    return Grasp(contacts)
+
+
+def tick_record(k: int, model: str, ticks: int, change: float, new_grasp: bool = False, seed: int = 0) -> dict:
+    """Median wall times (µs) of warm bhm-newton and socp over ``ticks`` wrenches w₀(1 + change·N(0, 1))."""
+    rng = np.random.default_rng(seed)
+    grasp = tick_grasp(k, model)
+    w0 = np.array([0.2, -0.1, 9.81, 0.01, 0.02, -0.005])
+    cold = solve(grasp, w0, "bhm-newton")
+    previous = cold
+    newton_t, socp_t, iterations, residuals = [], [], [], []
+    for _ in range(ticks):
+        wrench = w0 * (1.0 + change * rng.normal(size=6))
+        if new_grasp:
+            grasp = Grasp(grasp.contacts)
+        start = time.perf_counter()
+        sol = solve(grasp, wrench, "bhm-newton", warm_start=previous)
+        newton_t.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        reference = solve(grasp, wrench, "socp")
+        socp_t.append(time.perf_counter() - start)
+        if not (sol.success and reference.success):
+            raise RuntimeError(f"tick failed: {sol} / {reference}")
+        iterations.append(sol.iterations)
+        residuals.append(sol.residual)
+        previous = sol
+    newton_us, socp_us = 1e6 * float(np.median(newton_t)), 1e6 * float(np.median(socp_t))
+    return {
+        "kind": "tick",
+        "k": k,
+        "model": model,
+        "new_grasp": new_grasp,
+        "change": change,
+        "ticks": ticks,
+        "newton_median_us": newton_us,
+        "newton_p90_us": 1e6 * float(np.percentile(newton_t, 90)),
+        "socp_median_us": socp_us,
+        "socp_over_newton": socp_us / newton_us,
+        "warm_iterations_median": float(np.median(iterations)),
+        "warm_iterations_max": int(max(iterations)),
+        "cold_iterations": cold.iterations,
+        "max_residual": float(max(residuals)),
+    }
+
+
+def run(quick: bool = False, ks=None, models=("pcwf", "sf"), change: float = 1e-3) -> list[dict]:
+    """Projection records for k = 2 … 10 (2 … 4 quick), then tick records for k = 3 … 10 contacts."""
+    projection_ks = range(2, 5) if quick else range(2, 11)
+    records = []
+    for k in projection_ks:
+        record = projection_record(k, repeats=3 if quick else 20, budget_s=0.5 if quick else 2.0)
+        records.append({"kind": "projection", **record})
+    ks = ks or ((3, 6) if quick else (3, 4, 6, 8, 10))
+    ticks = 50 if quick else 500
+    for model in models:
+        for k in ks:
+            records.append(tick_record(k, model, ticks, change))
+    records.append(tick_record(ks[0], models[0], ticks, change, new_grasp=True))
+    return records
+
+
+def tables(records: list[dict]) -> str:
+    projection = [r for r in records if r["kind"] == "projection"]
+    tick = [r for r in records if r["kind"] == "tick"]
+    first = markdown_table(
+        ["k (SF)", "l", "direct", "block", "reduced", "direct/block", "direct/reduced"],
+        [
+            [r["k"], r["l"], f"{r['direct_s'] * 1e3:.3f} ms", f"{r['block_s'] * 1e3:.3f} ms",
+             f"{r['reduced_s'] * 1e6:.1f} µs", f"{r['block_speedup']:.1f}", f"{r['reduced_speedup']:.0f}"]
+            for r in projection
+        ],
+    )
+    second = markdown_table(
+        ["k", "model", "new grasp", "bhm-newton warm (median)", "p90", "socp (median)", "socp / newton",
+         "warm its (median/max)", "cold its", "max residual"],
+        [
+            [r["k"], r["model"], "yes" if r["new_grasp"] else "no", f"{r['newton_median_us']:.0f} µs",
+             f"{r['newton_p90_us']:.0f} µs", f"{r['socp_median_us']:.0f} µs", f"{r['socp_over_newton']:.1f}",
+             f"{r['warm_iterations_median']:.0f}/{r['warm_iterations_max']}", r["cold_iterations"],
+             f"{r['max_residual']:.1e}"]
+            for r in tick
+        ],
+    )
+    return first + "\n\n" + second
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="few sizes and ticks: a smoke run of seconds")
+    parser.add_argument("--change", type=float, default=1e-3, help="relative wrench change per tick (default 1e-3)")
+    args = parser.parse_args(argv)
+    print(tables(run(quick=args.quick, change=args.change)))
+
+
+if __name__ == "__main__":
+    main()
