@@ -8,9 +8,12 @@ and fingertip at the contact point; g_{l_o l_f} = (R_ψ³, 0).  Contact coordina
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from motion.rigid import adjoint, inverse, pose, relative_body_velocity
+import numpy as np
+from grasp_forces.contact import MODELS
+
+from motion.rigid import _adjoint_inverse_apply, adjoint, inverse, pose, relative_body_velocity
 from motion.surfaces import Plane, Sphere, Surface
 from motion.types import ContactCoordinates
 
@@ -21,21 +24,19 @@ R0 = np.array([[0.0, 1.0], [-1.0, 0.0]])
 B_ROLL = np.zeros((6, 2))
 B_ROLL[3, 0] = B_ROLL[4, 1] = 1.0
 
-CONTACT_MODELS = ("fp", "pcwf", "sf")
+CONTACT_MODELS = tuple(MODELS)   # ("fp", "pcwf", "sf"), grasp_forces' contact models
 
 
 def R_psi(psi: float) -> np.ndarray:
     """R_ψ = [[cos ψ, −sin ψ], [−sin ψ, −cos ψ]] (MLS eq. 5.17; symmetric, self-inverse)."""
-    c, s = np.cos(psi), np.sin(psi)
+    c, s = math.cos(psi), math.sin(psi)
     return np.array([[c, -s], [-s, -c]])
 
 
 def R_psi3(psi: float) -> np.ndarray:
     """R_ψ³, the rotation of g_{l_o l_f} = g_{l_f l_o} (docs/conventions.md)."""
-    R = np.zeros((3, 3))
-    R[:2, :2] = R_psi(psi)
-    R[2, 2] = -1.0
-    return R
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [-s, -c, 0.0], [0.0, 0.0, -1.0]])
 
 
 def psi_from_frames(R_lo, R_lf) -> float:
@@ -46,11 +47,13 @@ def psi_from_frames(R_lo, R_lf) -> float:
 
 def wrench_basis(model: str) -> np.ndarray:
     """B_i of the contact model (MLS §5.2, Table 5.2): fp (f_n), pcwf (f_x, f_y, f_n),
-    sf (f_x, f_y, f_n, m_n); its columns also span the constrained relative velocities."""
+    sf (f_x, f_y, f_n, m_n) — ``grasp_forces.contact.MODELS[model].basis`` (read-only);
+    its columns also span the constrained relative velocities."""
     if model not in CONTACT_MODELS:
         raise ValueError(f"model must be one of {CONTACT_MODELS}, got {model!r}")
-    cols = {"fp": [2], "pcwf": [0, 1, 2], "sf": [0, 1, 2, 5]}[model]
-    return np.eye(6)[:, cols]
+    B = MODELS[model].basis.view()
+    B.setflags(write=False)
+    return B
 
 
 def g_lo_lf(psi: float) -> np.ndarray:
@@ -80,15 +83,22 @@ def finger_in_object(obj: Surface, finger: Surface, eta: ContactCoordinates) -> 
 
 
 def finger_to_object_contact(finger: Surface, eta: ContactCoordinates) -> np.ndarray:
-    """g_{f l_o} = g_{f l_f} g_{l_o l_f}⁻¹ (notes §1, back-map of eq. 3)."""
-    return finger_contact_frame(finger, eta) @ inverse(g_lo_lf(eta.psi))
+    """g_{f l_o} = g_{f l_f} g_{l_o l_f}⁻¹ = g_{f l_f} g_{l_o l_f} (notes §1, back-map of
+    eq. 3; R_ψ³ is symmetric and orthogonal, so g_{l_o l_f} is its own inverse)."""
+    g = finger_contact_frame(finger, eta)
+    g[:3, :3] = g[:3, :3] @ R_psi3(eta.psi)
+    return g
 
 
 def relative_curvature(obj: Surface, finger: Surface, eta: ContactCoordinates) -> np.ndarray:
     """K_f + K̃_o with K̃_o = R_ψ K_o R_ψ (MLS eq. 5.21)."""
-    Rp = R_psi(eta.psi)
-    K = finger.curvature(eta.alpha_f) + Rp @ obj.curvature(eta.alpha_o) @ Rp
-    if abs(np.linalg.det(K)) < 1e-12 * max(1.0, np.abs(K).max() ** 2):
+    return _relative_curvature(obj.local(eta.alpha_o), finger.local(eta.alpha_f), R_psi(eta.psi))
+
+
+def _relative_curvature(geo_o, geo_f, Rp) -> np.ndarray:
+    K = geo_f.curvature + Rp @ geo_o.curvature @ Rp
+    det = K[0, 0] * K[1, 1] - K[0, 1] * K[1, 0]
+    if abs(det) < 1e-12 * max(1.0, np.abs(K).max() ** 2):
         raise ValueError("K_f + K~_o is singular: the surfaces osculate (e.g. plane on plane)")
     return K
 
@@ -101,15 +111,16 @@ def montana(obj: Surface, finger: Surface, eta: ContactCoordinates, V_lolf) -> t
     V = np.asarray(V_lolf, dtype=float)
     if V.shape != (6,):
         raise ValueError(f"V_lolf must be a 6-vector, got shape {V.shape}")
+    geo_o, geo_f = obj.local(eta.alpha_o), finger.local(eta.alpha_f)
     Rp = R_psi(eta.psi)
-    Kf = finger.curvature(eta.alpha_f)
-    Ko_t = Rp @ obj.curvature(eta.alpha_o) @ Rp
-    Kinv = np.linalg.inv(relative_curvature(obj, finger, eta))
-    Mf, Mo = finger.metric(eta.alpha_f), obj.metric(eta.alpha_o)
+    Kf = geo_f.curvature
+    Ko_t = Rp @ geo_o.curvature @ Rp
+    Kinv = np.linalg.inv(_relative_curvature(geo_o, geo_f, Rp))
+    Mf, Mo = geo_f.metric, geo_o.metric
     w = np.array([-V[4], V[3]])
     a_f = np.linalg.solve(Mf, Kinv @ (w - Ko_t @ V[:2]))
     a_o = np.linalg.solve(Mo, Rp @ Kinv @ (w + Kf @ V[:2]))
-    psi_dot = V[5] + finger.torsion(eta.alpha_f) @ Mf @ a_f + obj.torsion(eta.alpha_o) @ Mo @ a_o
+    psi_dot = V[5] + geo_f.torsion @ Mf @ a_f + geo_o.torsion @ Mo @ a_o
     return a_f, a_o, float(psi_dot)
 
 
@@ -117,16 +128,19 @@ def rolling_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, alp
     """(ω_x, ω_y) = R_0 (K_f + K̃_o) R_ψ M_o α̇_o: the pure rolling V_{l_o l_f} = B^c ω that
     moves the object contact at rate α̇_o (Montana with v = 0, ω_z = 0; notes §2)."""
     a = np.asarray(alpha_o_dot, dtype=float)
-    return R0 @ relative_curvature(obj, finger, eta) @ R_psi(eta.psi) @ obj.metric(eta.alpha_o) @ a
+    geo_o, geo_f = obj.local(eta.alpha_o), finger.local(eta.alpha_f)
+    Rp = R_psi(eta.psi)
+    return R0 @ _relative_curvature(geo_o, geo_f, Rp) @ Rp @ geo_o.metric @ a
 
 
 def rolling_rates(obj: Surface, finger: Surface, eta: ContactCoordinates, alpha_o_dot) -> tuple:
     """Rolling relations (notes §2): M_f α̇_f = R_ψ M_o α̇_o and
     ψ̇ = T_f M_f α̇_f + T_o M_o α̇_o; returns (α̇_f, ψ̇)."""
     a_o = np.asarray(alpha_o_dot, dtype=float)
-    Mo, Mf = obj.metric(eta.alpha_o), finger.metric(eta.alpha_f)
+    geo_o, geo_f = obj.local(eta.alpha_o), finger.local(eta.alpha_f)
+    Mo, Mf = geo_o.metric, geo_f.metric
     a_f = np.linalg.solve(Mf, R_psi(eta.psi) @ Mo @ a_o)
-    psi_dot = finger.torsion(eta.alpha_f) @ Mf @ a_f + obj.torsion(eta.alpha_o) @ Mo @ a_o
+    psi_dot = geo_f.torsion @ Mf @ a_f + geo_o.torsion @ Mo @ a_o
     return a_f, float(psi_dot)
 
 
@@ -134,8 +148,11 @@ def rolling_operator(obj: Surface, finger: Surface, eta: ContactCoordinates) -> 
     """T_i(η_i) of eq. (5), corrected (notes §1):
     T_i = −Ad_{g_{l_o l_f}} B^c R_0 (K_f + K̃_o) R_ψ M_o = −B^c R_ψ R_0 (K_f + K̃_o) R_ψ M_o,
     so that Ṽ_{pf_i} = Ad_{g_{l_o o}} V_po − T_i α̇_{o_i} rolls the contact at rate α̇_{o_i}."""
+    geo_o, geo_f = obj.local(eta.alpha_o), finger.local(eta.alpha_f)
     Rp = R_psi(eta.psi)
-    return -B_ROLL @ Rp @ R0 @ relative_curvature(obj, finger, eta) @ Rp @ obj.metric(eta.alpha_o)
+    T = np.zeros((6, 2))
+    T[3:5] = -(Rp @ R0 @ _relative_curvature(geo_o, geo_f, Rp) @ Rp @ geo_o.metric)   # −B^c (…)
+    return T
 
 
 def contact_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, V_po, V_pf) -> np.ndarray:
@@ -143,7 +160,7 @@ def contact_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, V_p
     the contact frames frozen to their bodies: V_{l_o l_f} = Ad_{g_{l_f f}}(V_pf − Ad_{g_{fo}} V_po)
     (notes §3, step 5).  Rolling without slip ⇔ its translation (and, for SF, ω_z) vanish."""
     V_of = relative_body_velocity(finger_in_object(obj, finger, eta), V_po, V_pf)
-    return adjoint(inverse(finger_contact_frame(finger, eta))) @ V_of
+    return _adjoint_inverse_apply(finger_contact_frame(finger, eta), V_of)
 
 
 def _contact_residual(obj: Surface, finger: Surface, g_of: np.ndarray, z: np.ndarray):

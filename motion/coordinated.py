@@ -22,8 +22,8 @@ import numpy as np
 
 from motion.contact_kinematics import (contact_velocity, finger_to_object_contact, montana,
                                        object_contact_frame, rolling_operator, wrench_basis)
-from motion.quality import ContactDistanceQuality, GraspMapQuality, QualityFunction
-from motion.rigid import adjoint, inverse
+from motion.quality import ContactDistanceQuality, GraspMapQuality, QualityFunction, characteristic_length
+from motion.rigid import _adjoint_apply, _adjoint_inverse_apply, adjoint, inverse
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates, CoordinatedMotion
 
@@ -33,7 +33,7 @@ RESOLUTIONS = ("contact", "fingertip", "joint")
 
 def object_twist_at_contact(obj: Surface, eta: ContactCoordinates, V_po) -> np.ndarray:
     """a = Ad_{g_{l_o o}} V_po: the object body twist written in L_o (eq. 3)."""
-    return adjoint(inverse(object_contact_frame(obj, eta))) @ np.asarray(V_po, dtype=float)
+    return _adjoint_inverse_apply(object_contact_frame(obj, eta), np.asarray(V_po, dtype=float))
 
 
 def coordinated_local_twist(a, T, alpha_o_dot) -> np.ndarray:
@@ -60,8 +60,10 @@ class CoordinatedMotionGenerator:
     Parameters
     ----------
     object_surface, fingertip_surfaces : contact geometry.
-    quality : QualityFunction, optional — default eq. (8) for two fingers, σ_min of the
-        grasp map otherwise.
+    quality : QualityFunction, optional — default eq. (8) for two fingers, otherwise σ_min
+        of the grasp map for this generator's contact ``model`` with moments divided by
+        the object's length scale (``GraspMapQuality(object_surface, model,
+        characteristic_length(object_surface))``: the ball's radius, …).
     law : "coordinated" or "individual".
     lam : λ_i of eq. (7), one per finger or one for all (1/s); negative minimises f.
     model : contact model "sf" (the paper's) or "pcwf" (or "fp") of eq. (4).
@@ -84,12 +86,12 @@ class CoordinatedMotionGenerator:
         if lam.shape != (k,) or not np.all(np.isfinite(lam)):
             raise ValueError(f"lam must be a finite number or {k} numbers")
         self.lam = lam
+        self.B = wrench_basis(model)
         if quality is None:
-            quality = (ContactDistanceQuality(object_surface) if k == 2
-                       else GraspMapQuality(object_surface, model="sf"))
+            quality = (ContactDistanceQuality(object_surface) if k == 2 else
+                       GraspMapQuality(object_surface, model=model, length=characteristic_length(object_surface)))
         self.quality = quality
         self.law = law
-        self.B = wrench_basis(model)
         self.model = model
         self.resolution = resolution
 
@@ -102,14 +104,17 @@ class CoordinatedMotionGenerator:
             raise ValueError(f"contacts has {len(contacts)} entries, expected {len(self.fingertip_surfaces)}")
         obj = self.object_surface
         alphas = [c.alpha_o for c in contacts]
-        grads = self.quality.gradient(alphas) if self.law == "coordinated" else None
+        if self.law == "coordinated":
+            quality, grads = self.quality.value_and_gradient(alphas)
+        else:
+            quality, grads = self.quality.value(alphas), None
         twists, rates = [], []
         for i, (fin, eta) in enumerate(zip(self.fingertip_surfaces, contacts)):
             a = object_twist_at_contact(obj, eta, V_po)
             g_f_lo = finger_to_object_contact(fin, eta)
             if self.law == "coordinated":
                 a_dot = self.lam[i] * grads[i]
-                V_pf = adjoint(g_f_lo) @ coordinated_local_twist(a, rolling_operator(obj, fin, eta), a_dot)
+                V_pf = _adjoint_apply(g_f_lo, coordinated_local_twist(a, rolling_operator(obj, fin, eta), a_dot))
             else:
                 J = None if jacobians is None else jacobians[i]
                 V_pf = individual_fingertip_twist(self.B, adjoint(inverse(g_f_lo)), a, self.resolution, J)
@@ -117,5 +122,4 @@ class CoordinatedMotionGenerator:
                 a_dot = montana(obj, fin, eta, contact_velocity(obj, fin, eta, V_po, V_pf))[1]
             twists.append(V_pf)
             rates.append(a_dot)
-        return CoordinatedMotion(fingertip_twists=twists, alpha_o_dot=rates,
-                                 quality=self.quality.value(alphas))
+        return CoordinatedMotion(fingertip_twists=twists, alpha_o_dot=rates, quality=quality)

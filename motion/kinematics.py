@@ -8,7 +8,7 @@ from typing import Sequence
 
 import numpy as np
 
-from motion.rigid import adjoint, check_pose, exp_se3, inverse, log_se3
+from motion.rigid import _exp_se3, adjoint, check_pose, inverse, log_se3
 
 
 def revolute_twist(axis, point) -> np.ndarray:
@@ -61,21 +61,33 @@ class SerialChain:
         """g_pf(θ), MLS eq. 3.2."""
         g = np.eye(4)
         for xi, q in zip(self.twists, self.joint_vector(theta)):
-            g = g @ exp_se3(xi * q)
+            g = g @ _exp_se3(xi * q)
         return g @ self.home
+
+    def _forward_and_spatial_jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One pass of the product of exponentials: (g_pf(θ), J^s(θ)); θ already checked."""
+        g = np.eye(4)
+        J = np.empty((6, self.n))
+        for j, (xi, q) in enumerate(zip(self.twists, theta)):
+            if j:
+                J[:, j] = adjoint(g) @ xi
+            else:
+                J[:, 0] = xi
+            g = g @ _exp_se3(xi * q)
+        return g @ self.home, J
 
     def spatial_jacobian(self, theta) -> np.ndarray:
         """J^s = [ξ_1, ξ'_2, …], ξ'_j = Ad_{e^{ξ̂_1θ_1}⋯e^{ξ̂_{j−1}θ_{j−1}}} ξ_j (MLS eq. 3.54)."""
-        g = np.eye(4)
-        cols = []
-        for xi, q in zip(self.twists, self.joint_vector(theta)):
-            cols.append(adjoint(g) @ xi)
-            g = g @ exp_se3(xi * q)
-        return np.column_stack(cols)
+        return self._forward_and_spatial_jacobian(self.joint_vector(theta))[1]
+
+    def forward_and_body_jacobian(self, theta) -> tuple[np.ndarray, np.ndarray]:
+        """(g_pf(θ), J^b(θ)) from one pass over the joints (the exponentials are shared)."""
+        g, Js = self._forward_and_spatial_jacobian(self.joint_vector(theta))
+        return g, adjoint(inverse(g)) @ Js
 
     def body_jacobian(self, theta) -> np.ndarray:
         """J^b = Ad_{g_pf(θ)⁻¹} J^s (MLS eq. 3.56): V^b_pf = J^b θ̇."""
-        return adjoint(inverse(self.forward(theta))) @ self.spatial_jacobian(theta)
+        return self.forward_and_body_jacobian(theta)[1]
 
 
 def dls_rates(J, V, damping: float = 1e-3) -> np.ndarray:
@@ -111,11 +123,11 @@ def solve_ik(chain: SerialChain, g_target, theta0, damping: float = 1e-2, tol: f
     g_target = check_pose(g_target, "g_target")
     theta = chain.joint_vector(theta0).copy()
     for _ in range(max_iter):
-        err = log_se3(inverse(chain.forward(theta)) @ g_target)
+        g, J = chain.forward_and_body_jacobian(theta)
+        err = log_se3(inverse(g) @ g_target)
         if np.linalg.norm(err) < tol:
             return theta, True
-        theta = theta + limited_dls_rates(chain.body_jacobian(theta), err, theta, chain.lower,
-                                          chain.upper, 1.0, damping)
+        theta = theta + limited_dls_rates(J, err, theta, chain.lower, chain.upper, 1.0, damping)
     err = log_se3(inverse(chain.forward(theta)) @ g_target)
     return theta, bool(np.linalg.norm(err) < tol)
 

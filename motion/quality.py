@@ -12,9 +12,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from motion.contact_kinematics import wrench_basis
-from motion.rigid import hat
-from motion.surfaces import Surface
+from grasp_forces import Contact, Grasp
+from grasp_forces.contact import MODELS
+
+from motion.rigid import cross
+from motion.surfaces import Cylinder, Ellipsoid, Sphere, Surface
 
 
 def _alphas(alphas) -> list[np.ndarray]:
@@ -43,9 +45,16 @@ class QualityFunction(ABC):
     def gradient(self, alphas: Sequence[np.ndarray]) -> list[np.ndarray]:
         """∇_i f = (M_iᵀM_i)⁻¹ (∂f/∂α_{o_i})ᵀ (eq. 8, any chart)."""
         alphas = _alphas(alphas)
+        return self._metric_gradient(alphas, self.partials(alphas))
+
+    def value_and_gradient(self, alphas: Sequence[np.ndarray]) -> tuple[float, list[np.ndarray]]:
+        """(f, ∇f) together; subclasses that share work between the two override it."""
+        return self.value(alphas), self.gradient(alphas)
+
+    def _metric_gradient(self, alphas, partials) -> list[np.ndarray]:
         out = []
-        for a, d in zip(alphas, self.partials(alphas)):
-            M = self.surface.metric(a)
+        for a, d in zip(alphas, partials):
+            M = self.surface.local(a).metric
             out.append(np.linalg.solve(M.T @ M, d))
         return out
 
@@ -103,34 +112,55 @@ class CallableQuality(QualityFunction):
         return out
 
 
+def characteristic_length(surface: Surface) -> float:
+    """The object's length scale (m) for commensurate forces and moments: the radius of a
+    Sphere or Cylinder, the radius (abc)^(1/3) of the equal-volume ball of an Ellipsoid."""
+    if isinstance(surface, (Sphere, Cylinder)):
+        return float(surface.radius)
+    if isinstance(surface, Ellipsoid):
+        return float(np.prod(surface.axes) ** (1.0 / 3.0))
+    raise ValueError(f"no characteristic length for {surface!r}: pass a quality function or its length")
+
+
+def grasp_contacts(surface: Surface, alphas: Sequence[np.ndarray], model: str = "sf") -> list[Contact]:
+    """grasp_forces Contacts at the object points c_o(α_{o_i}), normal −z (inward), first
+    tangent the Gauss frame's x; so the contact frames are [x, −y, −z] of the Gauss frames.
+    μ and μ_t are placeholders: the grasp map does not depend on them."""
+    out = []
+    for a in _alphas(alphas):
+        geo = surface.local(a)
+        out.append(Contact(geo.point, -geo.frame[:, 2], mu=1.0, model=model,
+                           torsional_mu=1.0 if model == "sf" else None, tangent=geo.frame[:, 0]))
+    return out
+
+
 def grasp_map(surface: Surface, alphas: Sequence[np.ndarray], model: str = "sf",
               length: float = 1.0) -> np.ndarray:
-    """G(α_o) = [G_1 … G_k], G_i = Ad^T_{g_{oc_i}⁻¹} B_i (MLS eq. 5.14, conventions.md), with
-    the contact frames' z along the inward normal and moment rows divided by ``length``
-    (so forces and moments/length share units).  Its singular values do not depend on the
-    choice of the contact frames' tangent axes."""
-    B = wrench_basis(model)
-    blocks = []
-    for a in _alphas(alphas):
-        E = surface.gauss_frame(a)
-        R = np.column_stack([E[:, 0], -E[:, 1], -E[:, 2]])
-        p = surface.point(a)
-        W = np.zeros((6, 6))
-        W[:3, :3] = R
-        W[3:, :3] = hat(p) @ R / length
-        W[3:, 3:] = R / length
-        blocks.append(W @ B)
-    return np.hstack(blocks)
+    """G(α_o) = [G_1 … G_k] of ``grasp_forces.Grasp`` (MLS eq. 5.14, conventions.md) at the
+    contacts of :func:`grasp_contacts`, moment rows divided by ``length`` (so forces and
+    moments/length share units).  Its singular values do not depend on the choice of the
+    contact frames' tangent axes."""
+    G = Grasp(grasp_contacts(surface, alphas, model)).grasp_map()
+    G[3:] /= length
+    return G
 
 
 class GraspMapQuality(CallableQuality):
-    """k-finger quality: the smallest singular value σ_min of the (moment-scaled) grasp map
+    """k-finger quality: the smallest singular value σ_min of the moment-scaled grasp map
     G(α_o) — the distance of the grasp to losing the ability to resist some wrench (Li &
-    Sastry 1988).  Partials by central differences (σ_min is smooth where it is simple)."""
+    Sastry 1988).  ``length`` (m) divides the moment rows; pass the object's scale
+    (:func:`characteristic_length`), else moments dominate σ_min on a hand-sized object.
+
+    Partials are analytic, ∂σ_min/∂α = uᵀ (∂G/∂α) v with (u, v) the singular pair of
+    σ_min (where σ_min is simple); ∂G/∂α follows from the surface's metric, curvature and
+    torsion (the derivatives of the Gauss frame).  ``step`` is kept for compatibility and
+    only used by :meth:`numerical_partials`."""
 
     def __init__(self, surface: Surface, model: str = "sf", length: float = 1.0, step: float = 1e-6):
         if not length > 0.0:
             raise ValueError("length must be positive")
+        if model not in MODELS:
+            raise ValueError(f"model must be one of {tuple(MODELS)}, got {model!r}")
         self.model = model
         self.length = float(length)
         super().__init__(surface, self._sigma_min, step)
@@ -138,3 +168,50 @@ class GraspMapQuality(CallableQuality):
     def _sigma_min(self, alphas):
         return float(np.linalg.svd(grasp_map(self.surface, alphas, self.model, self.length),
                                    compute_uv=False)[-1])
+
+    def numerical_partials(self, alphas):
+        """Central-difference partials (the CallableQuality ones), for checks."""
+        return super().partials(alphas)
+
+    def _value_and_partials(self, alphas):
+        alphas = _alphas(alphas)
+        contacts = grasp_contacts(self.surface, alphas, self.model)
+        grasp = Grasp(contacts)
+        G = grasp.grasp_map()
+        G[3:] /= self.length
+        U, s, Vt = np.linalg.svd(G, full_matrices=False)
+        u, v = U[:, -1], Vt[-1]
+        u_f, u_m = u[:3], u[3:] / self.length
+        B = MODELS[self.model].basis
+        Bf, Bm = B[:3], B[3:]
+        partials = []
+        for a, c, sl in zip(alphas, contacts, grasp.slices()):
+            geo = self.surface.local(a)
+            x, y, z = geo.frame.T
+            KM = geo.curvature @ geo.metric
+            TM = geo.torsion @ geo.metric
+            c_alpha = geo.frame[:, :2] @ geo.metric          # [c_u c_v]
+            R, p, vi = c.frame, c.position, v[sl]
+            fR = R @ (Bf @ vi)                               # the contact's force R B_f v_i
+            d = np.empty(2)
+            for j in range(2):
+                dx = y * TM[j] - z * KM[0, j]
+                dy = -x * TM[j] - z * KM[1, j]
+                dz = x * KM[0, j] + y * KM[1, j]
+                dR = np.column_stack([dx, -dy, -dz])
+                df = dR @ (Bf @ vi)
+                dm = cross(c_alpha[:, j], fR) + cross(p, df) + dR @ (Bm @ vi)
+                d[j] = u_f @ df + u_m @ dm
+            partials.append(d)
+        return float(s[-1]), partials
+
+    def value_and_partials(self, alphas):
+        """(σ_min, ∂σ_min/∂α_{o_i}) from one grasp map and one SVD."""
+        return self._value_and_partials(alphas)
+
+    def partials(self, alphas):
+        return self._value_and_partials(alphas)[1]
+
+    def value_and_gradient(self, alphas):
+        f, partials = self._value_and_partials(alphas)
+        return f, self._metric_gradient(_alphas(alphas), partials)

@@ -6,9 +6,16 @@ wrenches are F = (f, τ).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 _EPS = 1e-12
+_I3 = np.eye(3)
+_I3.setflags(write=False)
+_E4 = np.array([0.0, 0.0, 0.0, 1.0])
+_ORTHO_TOL = 1e-6 + 1e-5 * _I3
+_ROW_TOL = 1e-8 + 1e-5 * _E4
 
 
 def _vector(x, n: int, name: str) -> np.ndarray:
@@ -24,9 +31,10 @@ def check_pose(g, name: str = "g") -> np.ndarray:
     if a.shape != (4, 4) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be a finite 4x4 homogeneous matrix, got shape {a.shape}")
     R = a[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0.0:
+    # The tolerances of np.allclose(RᵀR, I, atol=1e-6) and np.allclose(last row, e_4), in closed form.
+    if (np.abs(R.T @ R - _I3) > _ORTHO_TOL).any() or R[:, 0] @ cross(R[:, 1], R[:, 2]) < 0.0:
         raise ValueError(f"{name} must have a rotation (orthonormal, det +1) in its upper-left block")
-    if not np.allclose(a[3], [0.0, 0.0, 0.0, 1.0]):
+    if (np.abs(a[3] - _E4) > _ROW_TOL).any():
         raise ValueError(f"{name} must have last row (0, 0, 0, 1)")
     return a
 
@@ -36,10 +44,14 @@ def cross(a, b) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+def _hat(w) -> np.ndarray:
+    """ŵ without input checks (internal hot path; callers pass a float 3-vector)."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
 def hat(w) -> np.ndarray:
     """ŵ, the skew matrix with ŵ x = w × x (MLS eq. 2.4)."""
-    w = _vector(w, 3, "w")
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    return _hat(_vector(w, 3, "w"))
 
 
 def vee(W) -> np.ndarray:
@@ -83,19 +95,35 @@ def pose(R=None, p=None) -> np.ndarray:
 def inverse(g) -> np.ndarray:
     """g⁻¹ = (Rᵀ, −Rᵀp) (MLS eq. 2.23)."""
     g = np.asarray(g, dtype=float)
-    R, p = g[:3, :3], g[:3, 3]
-    return pose(R.T, -R.T @ p)
+    out = np.zeros((4, 4))
+    Rt = g[:3, :3].T
+    out[:3, :3] = Rt
+    out[:3, 3] = -Rt @ g[:3, 3]
+    out[3, 3] = 1.0
+    return out
+
+
+def _rodrigues_coefficients(w) -> tuple[float, np.ndarray, np.ndarray, float, float, float]:
+    """θ = |w|, ŵ, ŵ², and the coefficients a = sin θ/θ, b = (1 − cos θ)/θ²,
+    c = (θ − sin θ)/θ³ of e^{ŵ} = I + aŵ + bŵ² and A(w) = I + bŵ + cŵ² (Taylor series
+    below θ = 1e-8: no 0/0, second-order accuracy)."""
+    theta = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    W = _hat(w)
+    W2 = W @ W
+    if theta < 1e-8:
+        return theta, W, W2, 1.0, 0.5, 1.0 / 6.0
+    s, c = math.sin(theta), math.cos(theta)
+    return theta, W, W2, s / theta, (1.0 - c) / theta**2, (theta - s) / theta**3
+
+
+def _exp_so3(w) -> np.ndarray:
+    _, W, W2, a, b, _ = _rodrigues_coefficients(w)
+    return _I3 + a * W + b * W2
 
 
 def exp_so3(w) -> np.ndarray:
     """Rodrigues' formula e^{ŵ} for the rotation vector w (MLS eq. 2.14)."""
-    w = _vector(w, 3, "w")
-    theta = np.linalg.norm(w)
-    W = hat(w)
-    if theta < 1e-8:
-        # Taylor expansion: avoids 0/0 and keeps second-order accuracy.
-        return np.eye(3) + W + 0.5 * W @ W
-    return np.eye(3) + np.sin(theta) / theta * W + (1.0 - np.cos(theta)) / theta**2 * W @ W
+    return _exp_so3(_vector(w, 3, "w"))
 
 
 def log_so3(R) -> np.ndarray:
@@ -122,19 +150,23 @@ def log_so3(R) -> np.ndarray:
 
 def _left_jacobian_so3(w: np.ndarray) -> np.ndarray:
     """A(w) with p = A(w) v in e^{ξ̂} (MLS eq. 2.36, ω not unit)."""
-    theta = np.linalg.norm(w)
-    W = hat(w)
-    if theta < 1e-8:
-        return np.eye(3) + 0.5 * W + W @ W / 6.0
-    return (np.eye(3) + (1.0 - np.cos(theta)) / theta**2 * W
-            + (theta - np.sin(theta)) / theta**3 * W @ W)
+    _, W, W2, _, b, c = _rodrigues_coefficients(w)
+    return _I3 + b * W + c * W2
+
+
+def _exp_se3(xi) -> np.ndarray:
+    """e^{ξ̂} without input checks (internal hot path; xi a float 6-vector)."""
+    _, W, W2, a, b, c = _rodrigues_coefficients(xi[3:])
+    g = np.zeros((4, 4))
+    g[:3, :3] = _I3 + a * W + b * W2
+    g[:3, 3] = (_I3 + b * W + c * W2) @ xi[:3]
+    g[3, 3] = 1.0
+    return g
 
 
 def exp_se3(xi) -> np.ndarray:
     """e^{ξ̂} for the twist ξ = (v, ω) (MLS eq. 2.36)."""
-    xi = _vector(xi, 6, "xi")
-    v, w = xi[:3], xi[3:]
-    return pose(exp_so3(w), _left_jacobian_so3(w) @ v)
+    return _exp_se3(_vector(xi, 6, "xi"))
 
 
 def log_se3(g) -> np.ndarray:
@@ -153,9 +185,28 @@ def adjoint(g) -> np.ndarray:
     R, p = g[:3, :3], g[:3, 3]
     A = np.zeros((6, 6))
     A[:3, :3] = R
-    A[:3, 3:] = hat(p) @ R
+    A[:3, 3:] = _hat(p) @ R
     A[3:, 3:] = R
     return A
+
+
+def _adjoint_apply(g, xi) -> np.ndarray:
+    """Ad_g ξ = (R v + p × R ω, R ω) without forming Ad_g (internal hot path)."""
+    R, p = g[:3, :3], g[:3, 3]
+    w = R @ xi[3:]
+    out = np.empty(6)
+    out[:3] = R @ xi[:3] + cross(p, w)
+    out[3:] = w
+    return out
+
+
+def _adjoint_inverse_apply(g, xi) -> np.ndarray:
+    """Ad_{g⁻¹} ξ = (Rᵀ(v − p × ω), Rᵀ ω) without forming a matrix (internal hot path)."""
+    R, p = g[:3, :3], g[:3, 3]
+    out = np.empty(6)
+    out[:3] = (xi[:3] - cross(p, xi[3:])) @ R
+    out[3:] = xi[3:] @ R
+    return out
 
 
 def wrench_transform(g_ba) -> np.ndarray:

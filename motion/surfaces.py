@@ -12,7 +12,9 @@ motion.contact_kinematics holds unchanged with that M (docs/motion.md).
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
+from typing import NamedTuple
 
 import numpy as np
 
@@ -40,8 +42,32 @@ def _unit(n, name: str = "normal") -> np.ndarray:
     return n / np.linalg.norm(n)
 
 
+class LocalGeometry(NamedTuple):
+    """Everything the contact kinematics needs of a surface at one α, from one evaluation
+    of the chart's derivatives (see the module docstring for the formulas).  The arrays
+    are read-only: they are shared by every caller at that α."""
+
+    point: np.ndarray       # c(α)
+    frame: np.ndarray       # Gauss frame R = [x y z]
+    metric: np.ndarray      # M (2×2)
+    curvature: np.ndarray   # K (2×2)
+    torsion: np.ndarray     # T (2,)
+
+
+_CACHE_SIZE = 32
+
+
+def _frozen(*arrays):
+    for a in arrays:
+        a.setflags(write=False)
+    return arrays
+
+
 class Surface(ABC):
-    """A smooth surface with chart α = (u, v) ↦ c(α) and outward normal z = x × y."""
+    """A smooth surface with chart α = (u, v) ↦ c(α) and outward normal z = x × y.
+
+    A surface is immutable after construction: :meth:`local` remembers the geometry at
+    the last few α (a control tick asks for the same contacts many times)."""
 
     @abstractmethod
     def derivatives(self, alpha) -> tuple[np.ndarray, ...]:
@@ -52,9 +78,46 @@ class Surface(ABC):
         """Chart coordinates α of a surface point, from the point and/or the outward unit
         normal there (the inverse Gauss map where the normal determines the point)."""
 
+    def local(self, alpha) -> LocalGeometry:
+        """Point, Gauss frame, metric, curvature and torsion at α, computed once per α
+        (kept in a small per-surface cache)."""
+        alpha = _alpha(alpha)
+        key = (float(alpha[0]), float(alpha[1]))
+        cache = self.__dict__.setdefault("_local_cache", {})
+        geo = cache.get(key)
+        if geo is None:
+            if len(cache) >= _CACHE_SIZE:
+                cache.clear()
+            geo = cache[key] = self._local(alpha)
+        return geo
+
+    def _local(self, alpha: np.ndarray) -> LocalGeometry:
+        c, cu, cv, cuu, cuv, cvv = self.derivatives(alpha)
+        ncu = math.sqrt(cu @ cu)
+        x = cu / ncu
+        xcv = x @ cv
+        y = cv - x * xcv
+        ny = math.sqrt(y @ y)
+        if ny < 1e-12:
+            raise ValueError(f"the chart is singular at alpha={alpha}")
+        y = y / ny
+        z = cross(x, y)
+        R = np.empty((3, 3))
+        R[:, 0], R[:, 1], R[:, 2] = x, y, z
+        # M = [x y]ᵀ[c_u c_v] = [[|c_u|, x·c_v], [0, |y'|]] (upper triangular).
+        M = np.array([[ncu, xcv], [0.0, ny]])
+        Minv = np.array([[1.0 / ncu, -xcv / (ncu * ny)], [0.0, 1.0 / ny]])
+        zuv = z @ cuv
+        II = np.array([[z @ cuu, zuv], [zuv, z @ cvv]])
+        K = -Minv.T @ II @ Minv
+        T = np.array([y @ cuu, y @ cuv]) / ncu @ Minv
+        return LocalGeometry(*_frozen(np.array(c, dtype=float), R, M, K, T))
+
     def point(self, alpha) -> np.ndarray:
-        """c(α)."""
-        return self.derivatives(_alpha(alpha))[0]
+        """c(α) (defined also where the Gauss frame is not, e.g. at a sphere's poles)."""
+        alpha = _alpha(alpha)
+        geo = self.__dict__.get("_local_cache", {}).get((float(alpha[0]), float(alpha[1])))
+        return geo.point.copy() if geo is not None else np.array(self.derivatives(alpha)[0], dtype=float)
 
     def jacobian(self, alpha) -> np.ndarray:
         """∂c/∂α = [c_u c_v] ∈ R^{3×2}."""
@@ -64,49 +127,46 @@ class Surface(ABC):
     def gauss_frame(self, alpha) -> np.ndarray:
         """R = [x y z] of the Gauss frame: x = c_u/|c_u|, y the unit tangent ⟂ x on the side
         of c_v (= c_v/|c_v| for orthogonal charts), z = x × y the outward normal."""
-        _, cu, cv, *_ = self.derivatives(_alpha(alpha))
-        x = cu / np.linalg.norm(cu)
-        y = cv - x * (x @ cv)
-        ny = np.linalg.norm(y)
-        if ny < 1e-12:
-            raise ValueError(f"the chart is singular at alpha={alpha}")
-        y = y / ny
-        return np.column_stack([x, y, cross(x, y)])
+        return self.local(alpha).frame.copy()
 
     def frame(self, alpha) -> np.ndarray:
         """g_{o l_o} (or g_{f l_f}): the Gauss frame as a 4×4 pose in the surface's frame."""
-        g = np.eye(4)
-        g[:3, :3] = self.gauss_frame(alpha)
-        g[:3, 3] = self.point(alpha)
+        geo = self.local(alpha)
+        g = np.zeros((4, 4))
+        g[:3, :3] = geo.frame
+        g[:3, 3] = geo.point
+        g[3, 3] = 1.0
         return g
 
     def normal(self, alpha) -> np.ndarray:
         """Outward unit normal z(α)."""
-        return self.gauss_frame(alpha)[:, 2]
+        return self.local(alpha).frame[:, 2].copy()
 
     def metric(self, alpha) -> np.ndarray:
         """M with ċ = [x y] M α̇ (MLS eq. 5.13; diag(|c_u|, |c_v|) for orthogonal charts)."""
-        E = self.gauss_frame(alpha)[:, :2]
-        return E.T @ self.jacobian(alpha)
+        return self.local(alpha).metric.copy()
 
     def curvature(self, alpha) -> np.ndarray:
         """K = [x y]ᵀ ∂z/∂α M⁻¹ = −M⁻ᵀ II M⁻¹ with II_jk = z·c_jk (MLS eq. 5.14);
         positive definite for a convex surface with outward normal."""
-        alpha = _alpha(alpha)
-        _, _, _, cuu, cuv, cvv = self.derivatives(alpha)
-        z = self.normal(alpha)
-        II = np.array([[z @ cuu, z @ cuv], [z @ cuv, z @ cvv]])
-        Minv = np.linalg.inv(self.metric(alpha))
-        return -Minv.T @ II @ Minv
+        return self.local(alpha).curvature.copy()
 
     def torsion(self, alpha) -> np.ndarray:
         """T = yᵀ ∂x/∂α M⁻¹ (1×2, returned as a 2-vector; MLS eq. 5.15); since
         x = c_u/|c_u|, yᵀx_u = y·c_uu/|c_u| and yᵀx_v = y·c_uv/|c_u|."""
-        alpha = _alpha(alpha)
-        _, cu, _, cuu, cuv, _ = self.derivatives(alpha)
-        y = self.gauss_frame(alpha)[:, 1]
-        row = np.array([y @ cuu, y @ cuv]) / np.linalg.norm(cu)
-        return row @ np.linalg.inv(self.metric(alpha))
+        return self.local(alpha).torsion.copy()
+
+
+def _ellipsoid_chart(D, u: float, v: float) -> tuple[np.ndarray, ...]:
+    """c = D(cos u cos v, −cos u sin v, sin u) and its derivatives (D: radius or the
+    three semi-axes): the chart of Sphere and Ellipsoid."""
+    cu, su, cv, sv = math.cos(u), math.sin(u), math.cos(v), math.sin(v)
+    return (D * np.array([cu * cv, -cu * sv, su]),
+            D * np.array([-su * cv, su * sv, cu]),
+            D * np.array([-cu * sv, -cu * cv, 0.0]),
+            D * np.array([-cu * cv, cu * sv, -su]),
+            D * np.array([su * sv, su * cv, 0.0]),
+            D * np.array([-cu * cv, cu * sv, 0.0]))
 
 
 class Sphere(Surface):
@@ -117,15 +177,7 @@ class Sphere(Surface):
         self.radius = _positive(radius, "radius")
 
     def derivatives(self, alpha):
-        u, v = _alpha(alpha)
-        r = self.radius
-        cu, su, cv, sv = np.cos(u), np.sin(u), np.cos(v), np.sin(v)
-        return (r * np.array([cu * cv, -cu * sv, su]),
-                r * np.array([-su * cv, su * sv, cu]),
-                r * np.array([-cu * sv, -cu * cv, 0.0]),
-                r * np.array([-cu * cv, cu * sv, -su]),
-                r * np.array([su * sv, su * cv, 0.0]),
-                r * np.array([-cu * cv, cu * sv, 0.0]))
+        return _ellipsoid_chart(self.radius, *_alpha(alpha))
 
     def locate(self, point=None, normal=None):
         """u = asin n_z, v = atan2(−n_y, n_x), n the normal (or point/ρ)."""
@@ -148,15 +200,7 @@ class Ellipsoid(Surface):
         self.axes = np.array([_positive(a, "a"), _positive(b, "b"), _positive(c, "c")])
 
     def derivatives(self, alpha):
-        u, v = _alpha(alpha)
-        D = self.axes
-        cu, su, cv, sv = np.cos(u), np.sin(u), np.cos(v), np.sin(v)
-        return (D * np.array([cu * cv, -cu * sv, su]),
-                D * np.array([-su * cv, su * sv, cu]),
-                D * np.array([-cu * sv, -cu * cv, 0.0]),
-                D * np.array([-cu * cv, cu * sv, -su]),
-                D * np.array([su * sv, su * cv, 0.0]),
-                D * np.array([-cu * cv, cu * sv, 0.0]))
+        return _ellipsoid_chart(self.axes, *_alpha(alpha))
 
     def locate(self, point=None, normal=None):
         """From the normal: the point with that normal is D²n/√(nᵀD²n), D = diag(a, b, c);
@@ -213,7 +257,9 @@ class Cylinder(Surface):
                 np.array([0.0, 0.0, 1.0]), np.array([-r * c, -r * s, 0.0]), z, z)
 
     def locate(self, point=None, normal=None):
-        """u = atan2(n_y, n_x) from the normal (or the point), v = z of the point."""
+        """α = (u, v) of a surface point: v = z of the point (so ``point`` is required —
+        the normal alone leaves the height along the axis open), u = atan2(n_y, n_x)
+        from the normal when given, else from the point."""
         if point is None:
             raise ValueError("point is required to locate a contact on a cylinder")
         p = np.asarray(point, dtype=float)
