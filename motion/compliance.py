@@ -11,8 +11,8 @@ from typing import Sequence
 
 import numpy as np
 
-from motion.contact_kinematics import finger_contact_frame, wrench_basis
-from motion.rigid import inverse, wrench_transform
+from motion.contact_kinematics import wrench_basis
+from motion.rigid import cross
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates
 
@@ -24,7 +24,11 @@ def fingertip_wrench(finger: Surface, eta: ContactCoordinates, x, model: str) ->
     x = np.asarray(x, dtype=float)
     if x.shape != (B.shape[1],):
         raise ValueError(f"x must have {B.shape[1]} components for model {model!r}, got {x.shape}")
-    return wrench_transform(inverse(finger_contact_frame(finger, eta))) @ (B @ x)
+    # Ad^T_{g⁻¹} (f, τ) = (R f, p × R f + R τ) for g = g_{f l_f} = (R, p).
+    geo = finger.local(eta.alpha_f)
+    w = B @ x
+    f = geo.frame @ w[:3]
+    return np.concatenate([f, cross(geo.point, f) + geo.frame @ w[3:]])
 
 
 def section5_gain(k_normal: float = 0.02) -> np.ndarray:

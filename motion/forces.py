@@ -8,7 +8,7 @@ import numpy as np
 from grasp_forces import Contact, Grasp, solve
 
 from motion.compliance import fingertip_wrench
-from motion.contact_kinematics import force_frame
+from motion.contact_kinematics import R_psi3
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates, ForceResult
 
@@ -19,9 +19,10 @@ def solver_contacts(obj: Surface, contacts: Sequence[ContactCoordinates], mu: fl
     z = inward normal), so the solver's x_i are in the frames used by Section 4."""
     out = []
     for eta in contacts:
-        g_oc = force_frame(obj, eta)
-        out.append(Contact(g_oc[:3, 3], g_oc[:3, 2], mu=mu, model=model,
-                           torsional_mu=torsional_mu, tangent=g_oc[:3, 0]))
+        geo = obj.local(eta.alpha_o)
+        R_oc = geo.frame @ R_psi3(eta.psi)       # g_oc = g_{o l_o} g_{l_o l_f} (force_frame)
+        out.append(Contact(geo.point, R_oc[:, 2], mu=mu, model=model,
+                           torsional_mu=torsional_mu, tangent=R_oc[:, 0]))
     return out
 
 
@@ -47,6 +48,8 @@ class GraspForceGenerator:
         self.previous = None
 
     def forces(self, contacts, wrench) -> ForceResult:
+        # One Grasp per tick (its Contacts validate their input once, at grasp_forces' boundary);
+        # ``solve`` is looked up at call time so that a benchmark may wrap motion.forces.solve.
         grasp = Grasp(solver_contacts(self.object_surface, contacts, self.mu, self.model, self.torsional_mu))
         warm = self.previous if self.previous is not None and self.previous.success else None
         sol = solve(grasp, np.asarray(wrench, dtype=float), method=self.method, objective=self.objective,

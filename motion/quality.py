@@ -18,12 +18,24 @@ from grasp_forces.contact import MODELS
 from motion.rigid import cross
 from motion.surfaces import Cylinder, Ellipsoid, Sphere, Surface
 
+_FLIP = np.array([1.0, -1.0, -1.0])
+
 
 def _alphas(alphas) -> list[np.ndarray]:
-    out = [np.asarray(a, dtype=float) for a in alphas]
-    if not out or any(a.shape != (2,) or not np.all(np.isfinite(a)) for a in out):
+    if type(alphas) is _Checked:
+        return alphas
+    out = _Checked(np.asarray(a, dtype=float) for a in alphas)
+    if not out or any(a.shape != (2,) or not np.isfinite(a).all() for a in out):
         raise ValueError("alphas must be a non-empty list of finite (u, v) pairs")
     return out
+
+
+class _Checked(list):
+    """A list of α already checked by _alphas (internal: avoids re-checking per call)."""
+
+
+def _checked(alphas) -> bool:
+    return type(alphas) is _Checked
 
 
 class QualityFunction(ABC):
@@ -127,7 +139,7 @@ def grasp_contacts(surface: Surface, alphas: Sequence[np.ndarray], model: str = 
     tangent the Gauss frame's x; so the contact frames are [x, −y, −z] of the Gauss frames.
     μ and μ_t are placeholders: the grasp map does not depend on them."""
     out = []
-    for a in _alphas(alphas):
+    for a in alphas if _checked(alphas) else _alphas(alphas):
         geo = surface.local(a)
         out.append(Contact(geo.point, -geo.frame[:, 2], mu=1.0, model=model,
                            torsional_mu=1.0 if model == "sf" else None, tangent=geo.frame[:, 0]))
@@ -187,20 +199,20 @@ class GraspMapQuality(CallableQuality):
         partials = []
         for a, c, sl in zip(alphas, contacts, grasp.slices()):
             geo = self.surface.local(a)
-            x, y, z = geo.frame.T
-            KM = geo.curvature @ geo.metric
-            TM = geo.torsion @ geo.metric
-            c_alpha = geo.frame[:, :2] @ geo.metric          # [c_u c_v]
-            R, p, vi = c.frame, c.position, v[sl]
-            fR = R @ (Bf @ vi)                               # the contact's force R B_f v_i
+            E = geo.frame                                    # Gauss frame [x y z]
+            KM = geo.curvature @ geo.metric                  # [x y]ᵀ ∂z/∂α
+            TM = geo.torsion @ geo.metric                    # yᵀ ∂x/∂α
+            c_alpha = E[:, :2] @ geo.metric                  # [c_u c_v]
+            vf, vm = Bf @ v[sl], Bm @ v[sl]
+            # c.frame = [x, −y, −z] = E S, S = diag(1, −1, −1): ∂(E S)/∂α_j = E D_j S with D_j
+            # the skew coefficients of ∂[x y z]/∂α_j in [x y z] (Gauss-frame derivatives).
+            sf, sm = vf * _FLIP, vm * _FLIP
+            fR = c.frame @ vf                                # the contact's force R B_f v_i
             d = np.empty(2)
             for j in range(2):
-                dx = y * TM[j] - z * KM[0, j]
-                dy = -x * TM[j] - z * KM[1, j]
-                dz = x * KM[0, j] + y * KM[1, j]
-                dR = np.column_stack([dx, -dy, -dz])
-                df = dR @ (Bf @ vi)
-                dm = cross(c_alpha[:, j], fR) + cross(p, df) + dR @ (Bm @ vi)
+                D = np.array([[0.0, -TM[j], KM[0, j]], [TM[j], 0.0, KM[1, j]], [-KM[0, j], -KM[1, j], 0.0]])
+                df = E @ (D @ sf)
+                dm = cross(c_alpha[:, j], fR) + cross(c.position, df) + E @ (D @ sm)
                 d[j] = u_f @ df + u_m @ dm
             partials.append(d)
         return float(s[-1]), partials

@@ -37,9 +37,10 @@ def _positive(x, name: str) -> float:
 
 def _unit(n, name: str = "normal") -> np.ndarray:
     n = np.asarray(n, dtype=float)
-    if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-12:
+    norm = math.sqrt(n @ n) if n.shape == (3,) else 0.0
+    if not (math.isfinite(norm) and norm >= 1e-12):
         raise ValueError(f"{name} must be a nonzero finite 3-vector")
-    return n / np.linalg.norm(n)
+    return n / norm
 
 
 class LocalGeometry(NamedTuple):
@@ -81,9 +82,13 @@ class Surface(ABC):
     def local(self, alpha) -> LocalGeometry:
         """Point, Gauss frame, metric, curvature and torsion at α, computed once per α
         (kept in a small per-surface cache)."""
+        cache = self.__dict__.setdefault("_local_cache", {})
+        if isinstance(alpha, np.ndarray) and alpha.shape == (2,):
+            geo = cache.get((float(alpha[0]), float(alpha[1])))   # only checked α are stored
+            if geo is not None:
+                return geo
         alpha = _alpha(alpha)
         key = (float(alpha[0]), float(alpha[1]))
-        cache = self.__dict__.setdefault("_local_cache", {})
         geo = cache.get(key)
         if geo is None:
             if len(cache) >= _CACHE_SIZE:
