@@ -3,8 +3,10 @@ commanded body twists, and the contact coordinates are re-derived from the geome
 every step (motion.contact_kinematics.locate_contact), never by integrating α̇.
 
 Integration is the explicit midpoint rule on SE(3): g ← g e^{V(t + dt/2) dt}, with the
-twists at the midpoint computed from the geometry there.  Reported per step: the
-commanded relative contact velocity (slip: translation, spin) and the gap.
+twists at the midpoint computed from the geometry there.  Reported: the gap at every
+state, and per step the slip and spin *measured from the integrated poses*
+(:func:`measured_slip`) — not the commanded relative velocity, which vanishes by
+construction of the laws.
 """
 
 from __future__ import annotations
@@ -13,10 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from motion.contact_kinematics import contact_velocity, finger_in_object, locate_contact
+from motion.contact_kinematics import finger_in_object, locate_contact
 from motion.coordinated import CoordinatedMotionGenerator
 from motion.object_motion import ScrewMotion, StraightLineMotion, ObjectMotionGenerator
-from motion.rigid import exp_se3, inverse
+from motion.rigid import cross, exp_se3, inverse, log_se3
 from motion.surfaces import Plane, Sphere, Surface
 from motion.types import ContactCoordinates
 
@@ -154,9 +156,36 @@ class _Evaluator:
         etas = [e for e, _ in sensed]
         V_po = s.object_motion.target(t, g_po).twist
         cm = self.cmg.fingertip_twists(V_po, etas)
-        rel = [contact_velocity(s.object_surface, fin, eta, V_po, V)
-               for fin, eta, V in zip(s.fingertip_surfaces, etas, cm.fingertip_twists)]
-        return V_po, cm.fingertip_twists, etas, [g for _, g in sensed], cm.quality, rel
+        return V_po, cm.fingertip_twists, etas, [g for _, g in sensed], cm.quality
+
+
+def measured_slip(obj: Surface, fingertips, g_po0, g_po1, g_pf0, g_pf1, dt: float,
+                  guesses) -> tuple[list[float], list[float]]:
+    """Slip and spin of one integration step, measured from the integrated poses alone.
+
+    Each body moves from its pose at step k to its pose at step k+1 under the constant
+    body twist V = log(g_k⁻¹ g_{k+1})/dt (exactly so for the integrator's g e^{V dt}).
+    At the step's midpoint g_k e^{V dt/2} the contact is located from the geometry
+    (:func:`motion.contact_kinematics.locate_contact`), and the velocities of the two
+    material points there, ṗ = R (v + ω × c(α)), are compared in the palm frame:
+    slip = |tangential part of ṗ_f − ṗ_o| (m/s), spin = |n·(ω_f − ω_o)| (rad/s), n the
+    contact normal.  (The normal part of ṗ_f − ṗ_o is the gap's rate; see ``gap``.)"""
+    V_o = log_se3(inverse(g_po0) @ g_po1) / dt
+    mid_o = g_po0 @ exp_se3(V_o * dt / 2)
+    R_o = mid_o[:3, :3]
+    w_o = R_o @ V_o[3:]
+    slips, spins = [], []
+    for fin, g0, g1, eta in zip(fingertips, g_pf0, g_pf1, guesses):
+        V_f = log_se3(inverse(g0) @ g1) / dt
+        mid_f = g0 @ exp_se3(V_f * dt / 2)
+        eta, _ = locate_contact(obj, fin, inverse(mid_o) @ mid_f, eta)
+        c_o, c_f = obj.point(eta.alpha_o), fin.point(eta.alpha_f)
+        R_f = mid_f[:3, :3]
+        rel = R_f @ (V_f[:3] + cross(V_f[3:], c_f)) - R_o @ (V_o[:3] + cross(V_o[3:], c_o))
+        n = R_o @ obj.normal(eta.alpha_o)
+        slips.append(float(np.linalg.norm(rel - (rel @ n) * n)))
+        spins.append(abs(float(n @ (R_f @ V_f[3:] - w_o))))
+    return slips, spins
 
 
 def simulate(s: RollingScenario) -> RollingResult:
@@ -170,7 +199,7 @@ def simulate(s: RollingScenario) -> RollingResult:
     hist = {k: [] for k in ("t", "g_po", "g_pf", "alpha_o", "alpha_f", "psi", "quality", "gap", "slip", "spin")}
     for step in range(n + 1):
         t = step * dt
-        V_po, V_pf, etas, gaps, quality, rel = evaluate(t, g_po, g_pf, guesses)
+        V_po, V_pf, etas, gaps, quality = evaluate(t, g_po, g_pf, guesses)
         guesses = etas
         for key, val in (("t", t), ("g_po", g_po), ("g_pf", np.array(g_pf)), ("quality", quality),
                          ("alpha_o", [e.alpha_o for e in etas]), ("alpha_f", [e.alpha_f for e in etas]),
@@ -178,14 +207,15 @@ def simulate(s: RollingScenario) -> RollingResult:
             hist[key].append(val)
         if step == n:
             break
-        hist["slip"].append([np.linalg.norm(r[:3]) for r in rel])
-        hist["spin"].append([abs(r[5]) for r in rel])
         g_po_mid = g_po @ exp_se3(V_po * dt / 2)
         g_pf_mid = [g @ exp_se3(V * dt / 2) for g, V in zip(g_pf, V_pf)]
-        V_po, V_pf, etas_mid, _, _, rel = evaluate(t + dt / 2, g_po_mid, g_pf_mid, etas)
-        hist["slip"][-1] = np.maximum(hist["slip"][-1], [np.linalg.norm(r[:3]) for r in rel])
-        hist["spin"][-1] = np.maximum(hist["spin"][-1], [abs(r[5]) for r in rel])
-        g_po = g_po @ exp_se3(V_po * dt)
-        g_pf = [g @ exp_se3(V * dt) for g, V in zip(g_pf, V_pf)]
+        V_po, V_pf, etas_mid, _, _ = evaluate(t + dt / 2, g_po_mid, g_pf_mid, etas)
+        g_po_next = g_po @ exp_se3(V_po * dt)
+        g_pf_next = [g @ exp_se3(V * dt) for g, V in zip(g_pf, V_pf)]
+        slip, spin = measured_slip(s.object_surface, s.fingertip_surfaces, g_po, g_po_next,
+                                   g_pf, g_pf_next, dt, etas_mid)
+        hist["slip"].append(slip)
+        hist["spin"].append(spin)
+        g_po, g_pf = g_po_next, g_pf_next
     arrays = {k: np.array(v, dtype=float) for k, v in hist.items()}
     return RollingResult(scenario=s, **arrays)

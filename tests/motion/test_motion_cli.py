@@ -19,7 +19,7 @@ def test_rolling_writes_summary_and_plots(tmp_path):
     assert s["quality_initial"] == pytest.approx(4.0)
     assert s["quality_final"] < 4.0
     assert len(s["contacts_final_deg"]) == 2 and len(s["contacts_final_deg"][0]) == 2
-    assert s["max_slip"] < 1e-9
+    assert s["max_slip"] < 2e-5      # measured from the integrated poses: O(dt²) for ρ = 1 m
     assert not [p for p in os.listdir(tmp_path / "a") if p.startswith(".cosam")]
 
 

@@ -78,7 +78,9 @@ def test_example_2_1_individual_degrades_coordinated_does_not():
     assert np.all(np.diff(ind.quality) <= 1e-9)            # monotone degradation
     assert np.all(coo.quality >= coo.quality[0] - 1e-9)
     for r in (ind, coo):
-        assert r.slip.max() < 1e-9 and r.spin.max() < 1e-9
+        # Slip measured from the integrated poses: the midpoint rule's O(dt²) error only
+        # (ρ = 1 m, dt = 5 ms; test_measured_slip_* below check what the number means).
+        assert r.slip.max() < 2e-5 and r.spin.max() < 1e-9
         assert np.abs(r.gap).max() < 1e-4
 
 
@@ -102,7 +104,7 @@ def test_section_5_coordinated_converges_to_antipodal():
     # The object follows the 100 mm translation along z, without rotating.
     np.testing.assert_allclose(r.g_po[-1, :3, 3] - r.g_po[0, :3, 3], [0, 0, 0.1], atol=1e-6)
     np.testing.assert_allclose(r.g_po[-1, :3, :3], np.eye(3), atol=1e-12)
-    assert r.slip.max() < 1e-9 and np.abs(r.gap).max() < 1e-6
+    assert r.slip.max() < 1e-8 and np.abs(r.gap).max() < 1e-6
     # Rolled arc on the plates: α_f = −(rolled angle)·ρ along x_f (notes §5).
     np.testing.assert_allclose(r.alpha_f[-1, :, 1], 0.0, atol=1e-9)
     np.testing.assert_allclose(r.alpha_f[-1, :, 0], rho * np.radians([u1 - 8, u2 - 6]), atol=1e-6)
@@ -143,3 +145,53 @@ def test_eq_10_explains_the_degradation_of_example_2_1():
     alphas = [c.alpha_o for c in contacts]
     df_dt = sum(d @ a for d, a in zip(q.partials(alphas), out.alpha_o_dot))
     assert df_dt < 0.0
+
+
+def _with_injected_slip(monkeypatch, speed):
+    """Every flat fingertip also translates at ``speed`` along its own x_F: it slides on
+    the ball at exactly that speed (its face stays in its plane, so no gap appears)."""
+    import motion.rolling_sim as rs
+
+    original = rs.CoordinatedMotionGenerator.fingertip_twists
+
+    def sliding(self, *args, **kwargs):
+        out = original(self, *args, **kwargs)
+        out.fingertip_twists = [V + np.array([speed, 0, 0, 0, 0, 0]) for V in out.fingertip_twists]
+        return out
+
+    monkeypatch.setattr(rs.CoordinatedMotionGenerator, "fingertip_twists", sliding)
+
+
+@pytest.mark.parametrize("name, law", [("example-2.1", "individual"), ("section-5", "coordinated")])
+def test_measured_slip_equals_an_injected_sliding_speed(monkeypatch, name, law):
+    speed = 0.003
+    _with_injected_slip(monkeypatch, speed)
+    r = simulate(make_scenario(name, law, duration=0.5))
+    np.testing.assert_allclose(r.slip, speed, rtol=1e-2)
+    assert r.summary()["max_slip"] == pytest.approx(speed, rel=1e-2)
+
+
+def test_measured_slip_matches_material_points_and_is_second_order_in_dt():
+    """Independent of measured_slip: the material points under the contact at a state move
+    apart, over the next step, by |Δ| ≈ slip·dt (finite differences of the integrated
+    poses); and halving dt divides the (integration-only) slip by about four."""
+    s = make_scenario("example-2.1", "individual", duration=0.5)
+    r = simulate(s)
+    obj, fins = s.object_surface, s.fingertip_surfaces
+    fd = []
+    for k in range(len(r.t) - 2):
+        for i, f in enumerate(fins):
+            # Material points at the contact of state k+1, followed from state k to k+2.
+            po, pf = obj.point(r.alpha_o[k + 1, i]), f.point(r.alpha_f[k + 1, i])
+            x = [r.g_pf[j, i, :3, :3] @ pf + r.g_pf[j, i, :3, 3] - r.g_po[j, :3, :3] @ po - r.g_po[j, :3, 3]
+                 for j in (k, k + 2)]
+            n = r.g_po[k + 1, :3, :3] @ obj.normal(r.alpha_o[k + 1, i])
+            d = (x[1] - x[0]) / (r.t[k + 2] - r.t[k])
+            fd.append(np.linalg.norm(d - (d @ n) * n))
+    dt = s.dt
+    # The central difference has its own O(dt²) error of the size of the slip: same order.
+    assert 0.2 < max(fd) / r.slip.max() < 5.0
+    s2 = make_scenario("example-2.1", "individual", duration=0.5)
+    s2.dt = dt / 2
+    ratio = r.slip.max() / simulate(s2).slip.max()
+    assert 3.0 < ratio < 5.0
