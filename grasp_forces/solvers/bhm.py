@@ -55,11 +55,12 @@ class GraspData:
         self.f_max = np.array([grasp.contacts[i].f_max for i in struct.slack_contacts], dtype=float)
         self.f_max_list = self.f_max.tolist()
         G = grasp._grasp_map
-        U, singular, Vt = np.linalg.svd(struct.u_columns(G))
+        G_u = struct.u_columns(G)
+        U, singular, Vt = np.linalg.svd(G_u)
         self.rank = r = int((singular > RANK_TOL * singular[0]).sum())
         self.U_r = U[:, :r].T.copy()
         self.G_x = self.U_r @ G
-        self.G_u = self.U_r @ struct.u_columns(G)
+        self.G_u = self.U_r @ G_u
         self.pinv = Vt[:r].T / singular[:r]
         size = U_DIM * struct.k
         self.kkt = np.zeros((size + r, size + r))
