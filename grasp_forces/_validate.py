@@ -31,3 +31,33 @@ def positive_scalar(value, name: str) -> float:
     if not math.isfinite(number) or number <= 0.0:
         raise ValueError(f"{name}: must be a finite positive number, got {value!r}")
     return number
+
+
+# --- method options: each check names the option ------------------------------------
+def positive_int(value, name: str, *, allow_none: bool = False) -> int | None:
+    """An integer ≥ 1 (bools and floats are rejected: ``max_iter=2.5`` is a typo, not 2)."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name}: expected an integer ≥ 1{' or None' if allow_none else ''}, got {value!r}")
+    return int(value)
+
+
+def boolean(value, name: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name}: expected true or false, got {value!r}")
+    return bool(value)
+
+
+def choice(value, name: str, choices) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name}: expected one of {list(choices)}, got {value!r}")
+    return value
+
+
+def tolerance(value, name: str = "tol") -> float:
+    """A solver tolerance: finite, > 0 and < 1 (a relative/absolute accuracy, not a count)."""
+    tol = positive_scalar(value, name)
+    if isinstance(value, bool) or tol >= 1.0:
+        raise ValueError(f"{name}: expected a tolerance in (0, 1), got {value!r}")
+    return tol

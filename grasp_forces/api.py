@@ -56,26 +56,54 @@ def _weights(weights, m: int) -> np.ndarray | None:
     return W
 
 
-def _warm_start(warm_start, m: int) -> np.ndarray | None:
+def _warm_start(warm_start, m: int, method: str) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(x, duals) to start from; duals only from a solution of the same method."""
     if warm_start is None:
-        return None
+        return None, None
     if isinstance(warm_start, Solution):
         # A failed previous tick carries no usable start: fall back to a cold start.
-        return warm_start.x.copy() if warm_start.success and warm_start.x.shape == (m,) else None
-    return finite_vector(warm_start, m, "warm_start")
+        if not (warm_start.success and warm_start.x.shape == (m,)):
+            return None, None
+        duals = warm_start.info.get("duals") if warm_start.method == method else None
+        return warm_start.x.copy(), None if duals is None else np.array(duals, dtype=float)
+    return finite_vector(warm_start, m, "warm_start"), None
 
 
-def _verify(result: BackendResult, problem: ForceProblem, residual: float, margin: float) -> tuple[str, str]:
-    """The library's acceptance test: an "optimal" x must satisfy G x = w and the cones."""
-    status, message = result.status, result.message
+def _as_result(result, method: str, m: int) -> BackendResult:
+    """The backend's answer, or an "error" result saying why it is not a usable BackendResult."""
+    def failed(why: str) -> BackendResult:
+        return BackendResult(np.full(m, np.nan), "error", f"{method} backend {why}")
+
+    if not isinstance(result, BackendResult):
+        return failed(f"returned {type(result).__name__}, not a BackendResult")
+    try:
+        x = np.asarray(result.x, dtype=float)
+        iterations = int(result.iterations)
+    except (TypeError, ValueError) as exc:
+        return failed(f"returned an unusable BackendResult: {exc}")
+    if x.shape != (m,):
+        return failed(f"returned x of the wrong shape {x.shape}, expected ({m},)")
+    if not isinstance(result.info, dict):
+        return failed(f"returned info of type {type(result.info).__name__}, not a dict")
+    result.x, result.iterations = x, iterations
+    return result
+
+
+def _verify(result: BackendResult, tol: float, residual: float, margin: float) -> tuple[str, str]:
+    """The library's acceptance test: an "optimal" x must satisfy G x = w and the exact cones."""
+    status, message = result.status, str(result.message)
     if status not in STATUSES:
         return "error", f"backend returned unknown status {status!r}: {message}"
     if status != "optimal":
         return status, message
-    tol = CHECK_TOL * (1.0 + float(np.linalg.norm(problem.wrench)))
     if not np.isfinite(residual) or residual > tol:
         return "error", f"{message}; rejected: residual ‖Gx − w‖ = {residual:.3e} > {tol:.1e}"
-    if result.exact_cone and not margin >= -tol:
+    if not margin >= -tol:
+        if not result.exact_cone:  # an outer relaxation's optimum outside the exact cones
+            return "error", (
+                f"outer approximation: x leaves the exact friction cones by {-margin:.3e} N "
+                f"(its objective is a lower bound on the exact optimum); {message}"
+            )
         return "error", f"{message}; rejected: friction cone violated by {-margin:.3e} N"
     return status, message
 
@@ -115,8 +143,14 @@ def solve(
     Returns
     -------
     Solution
-        Never "optimal" unless x satisfies G x = w and the cones to
-        :data:`CHECK_TOL` · (1 + ‖w‖), checked here independently of the backend.
+        Never "optimal" unless x satisfies G x = w and the exact cones to
+        :data:`CHECK_TOL` · (1 + ‖w‖), checked here independently of the backend (also
+        for methods that enforce an outer approximation: ``Solution.exact_cone``).
+
+    A wrench whose part outside range(G) exceeds that tolerance is "infeasible" before
+    any backend runs; a smaller unreachable part is projected away (w ↦ G G⁺ w) so every
+    method sees the same consistent equalities. ``residual`` is always ‖G x − w‖ for
+    the wrench as given.
     """
     if not isinstance(grasp, Grasp):
         raise ValueError(f"grasp: expected a Grasp, got {type(grasp).__name__}")
@@ -128,34 +162,42 @@ def solve(
     _check_problem(info, grasp, objective, options)
     if weights is not None and objective != "min_norm":
         raise ValueError(f"weights: only the 'min_norm' objective takes weights, not {objective!r}")
+    user_wrench = finite_vector(wrench, 6, "wrench")
+    user_wrench.setflags(write=False)
+    tol = CHECK_TOL * (1.0 + float(np.linalg.norm(user_wrench)))
+    unreachable = grasp.unreachable(user_wrench)
+    # Within tolerance, drop the unreachable part: every backend then gets consistent
+    # equalities (a rank-deficient G x = w with a tiny inconsistency stalls some solvers).
+    target = grasp.project_to_range(user_wrench) if unreachable > 0.0 else user_wrench
     problem = ForceProblem(
         grasp,
-        finite_vector(wrench, 6, "wrench"),
+        target,
         objective,
         _weights(weights, grasp.m),
-        _warm_start(warm_start, grasp.m),
+        *_warm_start(warm_start, grasp.m, method),
     )
-    unreachable = grasp.unreachable(problem.wrench)
     try:
-        if unreachable > CHECK_TOL * (1.0 + float(np.linalg.norm(problem.wrench))):
+        if unreachable > tol:
             # No x at all gives G x = w; conic solvers stall on such inconsistent, rank-deficient
             # equalities (Clarabel runs to max_iter), so decide it here.
             result = BackendResult(
                 np.full(grasp.m, np.nan), "infeasible", f"wrench not in the range of G: ‖(I − GG⁺)w‖ = {unreachable:.3e}"
             )
         else:
-            result = info.func(problem, **options)
-    except ValueError:
-        raise
+            result = _as_result(info.func(problem, **options), method, grasp.m)
+    except ValueError as exc:
+        if "read-only" not in str(exc):
+            raise  # option validation: names the field
+        result = BackendResult(
+            np.full(grasp.m, np.nan), "error",
+            f"{method} backend wrote into a read-only problem array ({exc}); it must copy G, wrench or weights first",
+        )
     except Exception as exc:  # a backend's own failure is reported, never swallowed silently
         result = BackendResult(np.full(grasp.m, np.nan), "error", f"{method} backend failed: {type(exc).__name__}: {exc}")
-    x = np.asarray(result.x, dtype=float)
-    if x.shape != (grasp.m,):
-        x = np.full(grasp.m, np.nan)
-        result = BackendResult(x, "error", f"{method} backend returned x of the wrong shape")
-    residual = float(np.linalg.norm(problem.G @ x - problem.wrench))
+    x = result.x
+    residual = float(np.linalg.norm(problem.G @ x - user_wrench))
     margin = grasp.cone_margin(x)
-    status, message = _verify(result, problem, residual, margin)
+    status, message = _verify(result, tol, residual, margin)
     value = objective_value(problem, x)
     if value is None:
         value = float("nan") if result.objective is None else float(result.objective)
@@ -167,11 +209,12 @@ def solve(
         objective=value,
         residual=residual,
         cone_margin=margin,
-        iterations=int(result.iterations),
+        iterations=result.iterations,
         solve_time=time.perf_counter() - start,
         method=method,
         objective_name=objective,
         grasp=grasp,
-        wrench=problem.wrench,
+        wrench=user_wrench,
         info=result.info,
+        exact_cone=bool(result.exact_cone),
     )

@@ -68,6 +68,8 @@ class ConeMargins:
             if contact.model == "sf":
                 self.tangential[i, 2] = offset + 3
                 self.tangential_scale[i, 2] = contact.mu / contact.torsional_mu
+        for array in (self.normal, self.tangential, self.tangential_scale, self.slope, self.norm, self.f_max):
+            array.setflags(write=False)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         padded = np.append(x, 0.0)

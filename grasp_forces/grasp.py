@@ -10,9 +10,25 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from grasp_forces._validate import positive_scalar
-from grasp_forces.cones import ConeMargins, soc_map
-from grasp_forces.conic import ConeBlocks, solve_conic
+from grasp_forces.cones import ConeMargins
+from grasp_forces.conic import ConeRows, assemble, cone_rows, solve_conic
 from grasp_forces.contact import Contact
+
+#: Relative rank tolerance: singular values ≤ RANK_RTOL · max(σ₀, 1) count as zero. The one
+#: rank rule of the package (range tests, force closure, metrics); max(σ₀, 1) keeps it
+#: absolute for tiny grasps, where σ₀ (≈ √k for the force rows) is below 1.
+RANK_RTOL = 1e-10
+
+
+def numerical_rank(singular_values: np.ndarray) -> int:
+    """Number of singular values above RANK_RTOL · max(σ₀, 1) (σ sorted descending)."""
+    s = np.asarray(singular_values)
+    return int((s > RANK_RTOL * max(float(s[0]), 1.0)).sum()) if len(s) else 0
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
 
 
 class Grasp:
@@ -27,7 +43,7 @@ class Grasp:
                 raise ValueError(f"contacts[{i}]: expected a Contact, got {type(contact).__name__}")
         self.contacts = contacts
         dims = [c.dim for c in contacts]
-        self.offsets = np.concatenate(([0], np.cumsum(dims))).astype(int)
+        self.offsets = _read_only(np.concatenate(([0], np.cumsum(dims))).astype(int))
 
     def __len__(self) -> int:
         return len(self.contacts)
@@ -47,8 +63,8 @@ class Grasp:
 
     @cached_property
     def normal_indices(self) -> np.ndarray:
-        """Positions of the normal forces f_n within x."""
-        return np.array([o + c.contact_model.normal_index for o, c in zip(self.offsets, self.contacts)])
+        """Positions of the normal forces f_n within x (read-only)."""
+        return _read_only(np.array([o + c.contact_model.normal_index for o, c in zip(self.offsets, self.contacts)]))
 
     def slices(self) -> list[slice]:
         return [slice(int(a), int(b)) for a, b in zip(self.offsets[:-1], self.offsets[1:])]
@@ -63,19 +79,35 @@ class Grasp:
 
     @cached_property
     def _grasp_map(self) -> np.ndarray:
-        return np.hstack([c.grasp_map() for c in self.contacts])
+        """G itself, cached and read-only: backends get it as ``ForceProblem.G`` and must
+        not write into it (copy first, as :meth:`grasp_map` does)."""
+        return _read_only(np.hstack([c.grasp_map() for c in self.contacts]))
+
+    @cached_property
+    def _svd(self) -> tuple[np.ndarray, np.ndarray]:
+        """(U, σ) of G, computed once per grasp and shared by every rank and range test."""
+        U, s, _ = np.linalg.svd(self._grasp_map)
+        return _read_only(U), _read_only(s)
+
+    @property
+    def rank(self) -> int:
+        """Numerical rank of G (:func:`numerical_rank`)."""
+        return numerical_rank(self._svd[1])
 
     @cached_property
     def _wrench_complement(self) -> np.ndarray:
         """Orthonormal basis (rows) of range(G)^⊥: the wrenches no contact forces can apply."""
-        U, s, _ = np.linalg.svd(self._grasp_map)
-        rank = int((s > 1e-10 * max(s[0], 1.0)).sum()) if len(s) else 0
-        return U[:, rank:].T
+        return _read_only(self._svd[0][:, self.rank :].T.copy())
 
     def unreachable(self, wrench: np.ndarray) -> float:
         """‖(I − G G⁺) w‖: the part of ``wrench`` outside range(G) (0 for a rank-6 G)."""
         N = self._wrench_complement
         return float(np.linalg.norm(N @ wrench)) if len(N) else 0.0
+
+    def project_to_range(self, wrench: np.ndarray) -> np.ndarray:
+        """G G⁺ w: the wrench with its part outside range(G) removed (w itself at rank 6)."""
+        N = self._wrench_complement
+        return wrench - N.T @ (N @ wrench) if len(N) else wrench
 
     # --- forces --------------------------------------------------------------------
     @cached_property
@@ -86,7 +118,7 @@ class Grasp:
         for i, (s, c) in enumerate(zip(self.slices(), self.contacts)):
             forces[3 * i : 3 * i + 3, s] = c.frame @ c.contact_model.basis[:3]
             moments[3 * i : 3 * i + 3, s] = c.frame @ c.contact_model.basis[3:]
-        return forces, moments
+        return _read_only(forces), _read_only(moments)
 
     def object_forces(self, x: np.ndarray) -> np.ndarray:
         """k × 3 contact forces in the object frame (what each finger applies)."""
@@ -95,6 +127,11 @@ class Grasp:
     def object_moments(self, x: np.ndarray) -> np.ndarray:
         """k × 3 spin moments in the object frame (non-zero for soft fingers only)."""
         return (self._force_maps[1] @ x).reshape(-1, 3)
+
+    @cached_property
+    def _cone_rows(self) -> ConeRows:
+        """The cones and f_max limits as conic rows over x (:func:`grasp_forces.conic.cone_rows`)."""
+        return cone_rows(self)
 
     @cached_property
     def _cone_margins(self) -> ConeMargins:
@@ -117,25 +154,11 @@ class Grasp:
         """
         m = self.m
         n = m + 1  # variables (x, t); minimise −t
-        blocks = ConeBlocks.empty()
-        G = self._grasp_map
-        normals = np.zeros(n)
-        normals[self.normal_indices] = 1.0
-        blocks.zero_A += [np.hstack((G, np.zeros((6, 1)))), normals[None, :]]
-        blocks.zero_b += [np.zeros(6), np.ones(1)]
-        for offset, contact in zip(self.offsets, self.contacts):
-            rows = np.zeros((max(1, soc_map(contact).shape[0]), n))
-            if contact.model == "fp":
-                rows[0, offset] = -1.0
-                rows[0, -1] = 1.0  # t − f_n ≤ 0
-                blocks.nonneg_A.append(rows)
-                blocks.nonneg_b.append(np.zeros(1))
-                continue
-            rows[:, offset : offset + contact.dim] = -soc_map(contact)
-            rows[0, -1] = 1.0  # first SOC entry μ f_n − t
-            blocks.soc_A.append(rows)
-            blocks.soc_b.append(np.zeros(rows.shape[0]))
-        A, b, cones = blocks.assemble(n)
+        normals = np.zeros((1, n))
+        normals[0, self.normal_indices] = 1.0
+        zero_A = np.vstack((np.hstack((self._grasp_map, np.zeros((6, 1)))), normals))
+        zero_b = np.append(np.zeros(6), 1.0)
+        A, b, cones = assemble(n, zero_A, zero_b, cone_rows(self, n, shift=m, f_max=False))
         q = np.zeros(n)
         q[-1] = -1.0
         result = solve_conic(None, q, A, b, cones)
@@ -147,23 +170,44 @@ class Grasp:
 
     def force_closure(self, tol: float = 1e-9) -> bool:
         """Exact force-closure test (MLS Prop. 5.2): rank G = 6 and an internal force in int FC."""
-        if np.linalg.matrix_rank(self._grasp_map) < 6:
+        if self.rank < 6:
             return False
         return self.internal_force_margin() > tol
 
     # --- quality metrics -------------------------------------------------------------
-    def singular_values(self) -> np.ndarray:
-        return np.linalg.svd(self._grasp_map, compute_uv=False)
+    def default_torque_scale(self) -> float:
+        """The length that makes moments commensurate with forces in the quality metrics:
+        the largest contact distance from the object origin (1 m if every contact is at it)."""
+        return max(float(np.linalg.norm(c.position)) for c in self.contacts) or 1.0
 
-    def sigma_min(self) -> float:
-        """Smallest singular value of G (Li & Sastry): distance from losing a wrench direction."""
-        s = self.singular_values()
-        return float(s[-1]) if len(s) == 6 else 0.0
+    def _wrench_scale(self, torque_scale: float | None) -> np.ndarray:
+        L = self.default_torque_scale() if torque_scale is None else positive_scalar(torque_scale, "torque_scale")
+        return np.concatenate((np.ones(3), np.full(3, 1.0 / L)))
 
-    def isotropy(self) -> float:
-        """σ_min/σ_max of G, in [0, 1]; 1 is an isotropic grasp."""
-        s = self.singular_values()
-        return float(s[-1] / s[0]) if len(s) == 6 and s[0] > 0 else 0.0
+    def singular_values(self, torque_scale: float | None = None) -> np.ndarray:
+        """Singular values of diag(1, 1, 1, 1/L, 1/L, 1/L) G, L = ``torque_scale`` (m).
+
+        Moments (N·m) are divided by L so that they compare with forces (N); L defaults to
+        :meth:`default_torque_scale`, as in :meth:`ferrari_canny`. ``torque_scale=1``
+        gives the singular values of G itself in SI units.
+        """
+        if torque_scale is None or float(torque_scale) != 1.0:
+            return np.linalg.svd(self._grasp_map * self._wrench_scale(torque_scale)[:, None], compute_uv=False)
+        return self._svd[1].copy()
+
+    def sigma_min(self, torque_scale: float | None = None) -> float:
+        """Smallest singular value of the moment-scaled G (Li & Sastry): distance from losing a
+        wrench direction, in N per unit contact force (see :meth:`singular_values`); 0 when rank G < 6."""
+        if self.rank < 6:
+            return 0.0
+        return float(self.singular_values(torque_scale)[-1])
+
+    def isotropy(self, torque_scale: float | None = None) -> float:
+        """σ_min/σ_max of the moment-scaled G (:meth:`singular_values`), in [0, 1]; 1 is isotropic."""
+        if self.rank < 6:
+            return 0.0
+        s = self.singular_values(torque_scale)
+        return float(s[-1] / s[0])
 
     def ferrari_canny(self, facets: int = 8, torque_scale: float | None = None) -> float:
         """Ferrari–Canny ε (L1 metric): radius of the largest wrench ball in the hull of unit-force wrenches.
@@ -178,10 +222,7 @@ class Grasp:
         """
         if facets < 3:
             raise ValueError("facets: need at least 3 pyramid edges")
-        if torque_scale is None:
-            torque_scale = max(float(np.linalg.norm(c.position)) for c in self.contacts) or 1.0
-        torque_scale = positive_scalar(torque_scale, "torque_scale")
-        scale = np.concatenate((np.ones(3), np.full(3, 1.0 / torque_scale)))
+        scale = self._wrench_scale(torque_scale)
         angles = 2.0 * np.pi * np.arange(facets) / facets
         wrenches = []
         for contact in self.contacts:
@@ -200,7 +241,7 @@ class Grasp:
                 edges = np.vstack((edges, spins))
             wrenches.extend(edges @ Gi.T)
         points = np.array(wrenches)
-        if np.linalg.matrix_rank(points) < 6:
+        if numerical_rank(np.linalg.svd(points, compute_uv=False)) < 6:
             return 0.0
         try:
             hull = ConvexHull(points)

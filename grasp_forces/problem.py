@@ -22,7 +22,14 @@ class ForceProblem:
     """Find x with G x = wrench, every x_i in its friction cone, minimising ``objective``.
 
     ``weights`` is the m × m symmetric positive-definite W of the ``"min_norm"``
-    objective xᵀWx (identity when None). ``warm_start`` is a previous x (or None).
+    objective xᵀWx (identity when None). ``warm_start`` is a previous x (or None);
+    ``warm_duals`` the dual variables a backend stored in the previous solution's
+    ``info["duals"]`` (or None), handed back only to the method that produced them.
+
+    ``G`` and every array here are read-only (the grasp's cached map is shared by every
+    solve of that grasp): a backend that wants to transform them works on a copy.
+    ``wrench`` is the user's wrench projected onto range(G) when its unreachable part
+    is within the acceptance tolerance (see :func:`grasp_forces.solve`).
     """
 
     grasp: Grasp
@@ -30,9 +37,16 @@ class ForceProblem:
     objective: str
     weights: np.ndarray | None = None
     warm_start: np.ndarray | None = None
+    warm_duals: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for array in (self.wrench, self.weights, self.warm_start, self.warm_duals):
+            if isinstance(array, np.ndarray):
+                array.setflags(write=False)
 
     @property
     def G(self) -> np.ndarray:
+        """The grasp map, read-only (shared with the grasp's cache)."""
         return self.grasp._grasp_map
 
     def weight_matrix(self) -> np.ndarray:
@@ -45,8 +59,9 @@ class BackendResult:
 
     ``objective`` is needed only for objectives the library cannot evaluate itself
     (e.g. BHM's Φ). ``exact_cone`` is False for a backend that enforces an outer
-    approximation of the cones (its x may lie outside them by design); such a backend
-    checks its own constraints.
+    approximation of the cones (its x may lie outside them by design): such a backend
+    checks its own constraints, and :func:`grasp_forces.solve` still checks the exact
+    cones — an x outside them is never reported "optimal" (see ``Solution.exact_cone``).
     """
 
     x: np.ndarray
@@ -69,7 +84,8 @@ class Solution:
         All NaN when the problem is infeasible or the backend failed.
     status : {"optimal", "infeasible", "max_iter", "error"}
     success : bool
-        ``status == "optimal"``, after the library's own check of residual and cones.
+        ``status == "optimal"``, after the library's own check of residual and the
+        **exact** cones (whatever cones the method enforced).
     objective : float
         Objective value at x (NaN when x is NaN).
     residual : float
@@ -80,6 +96,12 @@ class Solution:
     iterations, solve_time, method, objective_name, message : diagnostics.
     info : dict
         Backend-specific extras (e.g. ``history`` for BHM, ``backend`` for cvxpy/qpsolvers).
+    exact_cone : bool
+        False when the method enforced an *outer* approximation of the cones (``lp`` /
+        ``qp`` with ``approximation="outer"``). Its x is then accepted ("optimal") only
+        if it also lies in the exact cones — then it is the exact optimum too. Otherwise
+        status is ``"error"``, the message starts ``"outer approximation:"``, and x and
+        ``objective`` are kept: the objective is still a lower bound on the exact optimum.
     """
 
     x: np.ndarray
@@ -96,6 +118,7 @@ class Solution:
     grasp: Grasp = field(repr=False)
     wrench: np.ndarray = field(repr=False)
     info: dict = field(default_factory=dict, repr=False)
+    exact_cone: bool = True
 
     @property
     def nit(self) -> int:

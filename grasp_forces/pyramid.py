@@ -12,9 +12,12 @@ linear rows a_j·v − h_j μ f_n ≤ 0:
   polytope — the pyramid lies inside the exact cone (h_j < 1).
 
 The directions are N equally spaced angles on the circle (PCWF) and, for SF, a
-latitude–longitude grid of N longitudes on N/2 − 1 rings plus the two poles. Doubling
-N keeps every previous direction, so both approximations tighten monotonically as N
-grows: inner objective ≥ exact ≥ outer, with the gap shrinking.
+latitude–longitude grid with the same spacing 2π/N in both angles: N longitudes on
+the latitudes −π/2 + 2πj/N strictly between the poles (⌈N/2⌉ − 1 rings; for odd N
+they are not symmetric about the equator), plus the two poles. Every direction for N
+is one for 2N (the grid for 2N halves both spacings), so along N, 2N, 4N, … both
+approximations tighten monotonically: inner objective ≥ exact ≥ outer, with the gap
+shrinking. (For N → N + 1 the direction sets are not nested and no order is promised.)
 """
 
 from __future__ import annotations
@@ -48,8 +51,9 @@ def directions(dim: int, facets: int) -> np.ndarray:
     ring = np.column_stack((np.cos(azimuth), np.sin(azimuth)))
     if dim == 2:
         return ring
-    rings = max(2, facets // 2)
-    latitudes = -0.5 * math.pi + math.pi * np.arange(1, rings) / rings
+    # latitudes −π/2 + 2πj/N < π/2, j ≥ 1: spacing 2π/N, so N's grid is a subset of 2N's
+    steps = np.arange(1, (facets + 1) // 2)
+    latitudes = -0.5 * math.pi + 2.0 * math.pi * steps / facets
     points = [np.column_stack((math.cos(lat) * ring, np.full(facets, math.sin(lat)))) for lat in latitudes]
     poles = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
     return np.vstack(points + [poles])

@@ -98,11 +98,7 @@ def _load_builtins() -> None:
     if not _builtins_loaded:
         _builtins_loaded = True
         for module in _BUILTIN_MODULES:
-            try:
-                importlib.import_module(module)
-            except ModuleNotFoundError as exc:  # INTEGRATION-TEMP: until every backend module exists
-                if exc.name != module:
-                    raise
+            importlib.import_module(module)
 
 
 def get_method(name: str) -> MethodInfo:

@@ -9,7 +9,10 @@ is quadratic — use ``"qp"`` for it over the same pyramid.
 
 With ``approximation="outer"`` the pyramid contains the exact cone, so x may lie
 outside the exact cone by design; the backend then checks the pyramid itself and
-returns ``exact_cone=False`` (:func:`grasp_forces.solve` still checks G x = w).
+returns ``exact_cone=False``. :func:`grasp_forces.solve` still checks G x = w and the
+exact cones: an x outside them is reported as ``"error"`` ("outer approximation: …")
+with x and the objective kept — a valid lower bound on the exact optimum — and an x
+inside them is the exact optimum as well (``Solution.exact_cone``).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linprog
 
-from grasp_forces._validate import positive_scalar
+from grasp_forces._validate import positive_int, tolerance
 from grasp_forces.api import CHECK_TOL
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.pyramid import Pyramid, check_options
@@ -73,7 +76,8 @@ def solve_lp(
 ) -> BackendResult:
     """Friction-pyramid LP; ``approximation`` is ``"inner"`` (safe) or ``"outer"`` (a lower bound)."""
     facets = check_options(facets, approximation)
-    tol = positive_scalar(tol, "tol")
+    tol = tolerance(tol)
+    max_iter = positive_int(max_iter, "max_iter", allow_none=True)
     pyramid = Pyramid.build(problem.grasp, facets, approximation)
     cost = np.zeros(problem.grasp.m)
     cost[problem.grasp.normal_indices] = 1.0

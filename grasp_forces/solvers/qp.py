@@ -11,8 +11,15 @@ absolute/relative tolerances and OSQP also polishes; an OSQP result "solved
 inaccurate" is kept only if it passes the residual and pyramid checks. OSQP is a
 first-order method: on badly conditioned grasps (mixed N and N·m scales, degenerate
 pyramid vertices) it can hit ``max_iter``, reported as such; the active-set DAQP
-(``solver="daqp"``) and the interior-point Clarabel solved every case of the test set. Backends that
-accept a primal start (``initvals``) get ``problem.warm_start``.
+(``solver="daqp"``) and the interior-point Clarabel solved every case of the test set.
+
+Warm start: only OSQP uses it, and it is called directly (not through qpsolvers) for
+that reason: a primal start alone (qpsolvers' ``initvals``) leaves OSQP's duals at zero,
+which made it *slower* than a cold start (1900 → 4875 iterations on a 4-finger SF
+grasp). The OSQP path stores its dual vector in ``info["duals"]`` and a warm start
+from a previous ``qp``/OSQP solution passes both (x, y) to ``OSQP.warm_start``. The
+other backends gained nothing from a primal start (ProxQP 18 → 19 iterations; DAQP
+and Clarabel ignore it) and are solved cold.
 """
 
 from __future__ import annotations
@@ -23,15 +30,15 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from grasp_forces._validate import positive_scalar
+from grasp_forces._validate import boolean, positive_int, tolerance
 from grasp_forces.api import CHECK_TOL
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.pyramid import Pyramid, check_options
 from grasp_forces.registry import register_method
 from grasp_forces.solvers.lp import pyramid_check, solve_pyramid_lp
 
-#: qpsolvers backends that use ``initvals`` (the others ignore it with a warning).
-WARM_STARTABLE = frozenset({"osqp", "daqp", "proxqp", "scs"})
+#: Backends that use a warm start (primal and dual; see the module docstring).
+WARM_STARTABLE = frozenset({"osqp"})
 
 
 def tolerance_options(solver: str, tol: float, max_iter: int) -> dict:
@@ -63,6 +70,31 @@ def _not_found(problem: ForceProblem, pyramid: Pyramid, solver: str, backend_sta
     return BackendResult(nan, status, f"qpsolvers/{solver}: no solution on a feasible problem ({backend_status})")
 
 
+def _solve_osqp(problem: ForceProblem, C, d, options: dict, verbose: bool):
+    """OSQP on min ½xᵀPx s.t. l ≤ [G; C] x ≤ u, warm-started from (x, y) when both fit.
+
+    Returns (x or None, found, status text, iterations, y).
+    """
+    import osqp
+
+    m = problem.grasp.m
+    P = sp.triu(sp.csc_matrix(2.0 * problem.weight_matrix()), format="csc")
+    A = sp.vstack((sp.csc_matrix(problem.G), C), format="csc")
+    lower = np.concatenate((problem.wrench, np.full(C.shape[0], -np.inf)))
+    upper = np.concatenate((problem.wrench, d))
+    options = dict(options)
+    options.pop("raise_error", None)
+    solver = osqp.OSQP()
+    solver.setup(P=P, q=np.zeros(m), A=A, l=lower, u=upper, verbose=verbose, **options)
+    x0, y0 = problem.warm_start, problem.warm_duals
+    if x0 is not None and y0 is not None and y0.shape == (A.shape[0],):
+        solver.warm_start(x=x0, y=y0)
+    res = solver.solve(raise_error=False)
+    found = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+    x = None if res.x is None or not np.all(np.isfinite(res.x)) else np.asarray(res.x, float)
+    return x, found, str(res.info.status), int(res.info.iter), np.asarray(res.y, float).copy()
+
+
 def _usable_inaccurate(backend_status: str, x) -> bool:
     """OSQP's "solved inaccurate": keep its x and let the residual and pyramid checks decide."""
     status = backend_status.lower()
@@ -88,35 +120,46 @@ def solve_qp(
     verbose: bool = False,
 ) -> BackendResult:
     """Pyramid QP; ``solver`` is any of ``qpsolvers.available_solvers``; ``solver_options`` override."""
-    if solver not in qpsolvers.available_solvers:
+    if not isinstance(solver, str) or solver not in qpsolvers.available_solvers:
         raise ValueError(f"solver: qpsolvers backend {solver!r} is not installed; installed: {sorted(qpsolvers.available_solvers)}")
     facets = check_options(facets, approximation)
-    tol = positive_scalar(tol, "tol")
+    tol = tolerance(tol)
+    max_iter = positive_int(max_iter, "max_iter")
+    verbose = boolean(verbose, "verbose")
     if solver_options is not None and not isinstance(solver_options, dict):
         raise ValueError(f"solver_options: expected a dict, got {type(solver_options).__name__}")
     grasp = problem.grasp
     pyramid = Pyramid.build(grasp, facets, approximation)
     C, d = pyramid.inequalities()
-    P, A = 2.0 * problem.weight_matrix(), problem.G
-    if solver not in qpsolvers.dense_solvers:  # proxqp takes both; its dense backend is the robust one here
-        P, A = sp.csc_matrix(P), sp.csc_matrix(A)
-    else:
-        C = C.toarray()
-    qp = qpsolvers.Problem(P=P, q=np.zeros(grasp.m), G=C, h=d, A=A, b=problem.wrench)
     options = tolerance_options(solver, tol, max_iter) | (solver_options or {})
-    initvals = problem.warm_start if solver in WARM_STARTABLE else None
-    with warnings.catch_warnings(record=True) as caught:  # qpsolvers warns on failure; we report it
-        warnings.simplefilter("always")
-        sol = qpsolvers.solve_problem(qp, solver=solver, initvals=initvals, verbose=verbose, **options)
-    backend_status = str(getattr(sol.extras.get("info"), "status", None) or "; ".join(str(w.message) for w in caught))
-    if sol.x is None or not (sol.found or _usable_inaccurate(backend_status, sol.x)):
+    duals = None
+    if solver == "osqp":
+        x, found, backend_status, iterations, duals = _solve_osqp(problem, C, d, options, verbose)
+    else:
+        P, A = 2.0 * problem.weight_matrix(), problem.G
+        if solver not in qpsolvers.dense_solvers:  # proxqp takes both; its dense backend is the robust one here
+            P, A = sp.csc_matrix(P), sp.csc_matrix(A)
+        else:
+            C, A = C.toarray(), np.array(A)  # writable copies for the C extensions
+        qp = qpsolvers.Problem(P=P, q=np.zeros(grasp.m), G=C, h=d, A=A, b=np.array(problem.wrench))
+        with warnings.catch_warnings(record=True) as caught:  # qpsolvers warns on failure; we report it
+            warnings.simplefilter("always")
+            sol = qpsolvers.solve_problem(qp, solver=solver, verbose=verbose, **options)
+        info_obj = sol.extras.get("info")
+        backend_status = str(getattr(info_obj, "status", None) or "; ".join(str(w.message) for w in caught))
+        x, found, iterations = sol.x, bool(sol.found), int(getattr(info_obj, "iter", 0) or 0)
+    if x is None or not (found or _usable_inaccurate(backend_status, x)):
         return _not_found(problem, pyramid, solver, backend_status or "not found")
-    residual = float(np.linalg.norm(problem.G @ sol.x - problem.wrench))
+    x = np.asarray(x, float)
+    residual = float(np.linalg.norm(problem.G @ x - problem.wrench))
     if residual > CHECK_TOL * (1.0 + float(np.linalg.norm(problem.wrench))):  # DAQP "solves" infeasible QPs
         return _not_found(problem, pyramid, solver, f"returned x with ‖Gx − w‖ = {residual:.3e}")
-    info = {"backend": f"qpsolvers/{solver}", "facets": facets, "approximation": approximation}
+    info = {"backend": "osqp" if solver == "osqp" else f"qpsolvers/{solver}", "facets": facets,
+            "approximation": approximation, "warm_started": solver in WARM_STARTABLE and problem.warm_duals is not None}
+    if duals is not None:
+        info["duals"] = duals
     result = BackendResult(
-        np.asarray(sol.x, float), "optimal", f"qpsolvers/{solver}: {backend_status or 'solved'}",
-        int(getattr(sol.extras.get("info"), "iter", 0) or 0), exact_cone=approximation == "inner", info=info,
+        x, "optimal", f"{info['backend']}: {backend_status or 'solved'}",
+        iterations, exact_cone=approximation == "inner", info=info,
     )
     return pyramid_check(result, problem, pyramid)

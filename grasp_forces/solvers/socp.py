@@ -14,53 +14,67 @@ f_n ≥ 0 (FP); f_n ≤ f_max where a contact has a limit. Objectives: ``"min_no
 
 from __future__ import annotations
 
-import numpy as np
+import weakref
 
+import numpy as np
+import scipy.sparse as sp
+
+from grasp_forces._validate import boolean, choice, positive_int, tolerance
 from grasp_forces.cones import soc_map
-from grasp_forces.conic import ConeBlocks, solve_conic
+from grasp_forces.conic import assemble, solve_conic
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.registry import register_method
 
+BACKENDS = ("clarabel", "cvxpy")
+
+
+class _GraspData:
+    """The wrench-independent part of a grasp's SOCP, built once per grasp: A in CSC form
+    (G rows, then :func:`grasp_forces.conic.cone_rows`), b with the wrench rows zero,
+    the cones, the min Σ f_n cost and the identity-weight P = 2I (upper CSC)."""
+
+    def __init__(self, grasp):
+        m = grasp.m
+        self.A, b, self.cones = assemble(m, grasp._grasp_map, np.zeros(6), grasp._cone_rows)
+        b.setflags(write=False)
+        self.b = b
+        self.q_normal = np.zeros(m)
+        self.q_normal[grasp.normal_indices] = 1.0
+        self.q_zero = np.zeros(m)
+        self.P_identity = sp.identity(m, format="csc") * 2.0
+        for array in (self.q_normal, self.q_zero):
+            array.setflags(write=False)
+
+
+_GRASP_DATA: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _grasp_data(grasp) -> _GraspData:
+    data = _GRASP_DATA.get(grasp)
+    if data is None:
+        data = _GRASP_DATA[grasp] = _GraspData(grasp)
+    return data
+
 
 def conic_data(problem: ForceProblem):
-    """(P, q, A, b, cones) of the SOCP in Clarabel's form (A x + s = b, s ∈ K)."""
-    grasp = problem.grasp
-    m = grasp.m
-    blocks = ConeBlocks.empty()
-    blocks.zero_A.append(problem.G)
-    blocks.zero_b.append(problem.wrench)
-    for offset, contact in zip(grasp.offsets, grasp.contacts):
-        n_idx = offset + contact.contact_model.normal_index
-        if contact.model == "fp":
-            row = np.zeros((1, m))
-            row[0, n_idx] = -1.0
-            blocks.nonneg_A.append(row)
-            blocks.nonneg_b.append(np.zeros(1))
-        else:
-            S = soc_map(contact)
-            rows = np.zeros((S.shape[0], m))
-            rows[:, offset : offset + contact.dim] = -S
-            blocks.soc_A.append(rows)
-            blocks.soc_b.append(np.zeros(S.shape[0]))
-        if contact.f_max is not None:
-            row = np.zeros((1, m))
-            row[0, n_idx] = 1.0
-            blocks.nonneg_A.append(row)
-            blocks.nonneg_b.append(np.array([contact.f_max]))
-    A, b, cones = blocks.assemble(m)
-    q = np.zeros(m)
-    P = None
+    """(P, q, A, b, cones) of the SOCP in Clarabel's form (A x + s = b, s ∈ K).
+
+    P is None (``"min_normal"``) or the upper triangle of 2W in CSC form. A and the cones
+    are shared by every solve of the grasp: treat them as read-only.
+    """
+    data = _grasp_data(problem.grasp)
+    b = data.b.copy()
+    b[:6] = problem.wrench
     if problem.objective == "min_normal":
-        q[grasp.normal_indices] = 1.0
-    else:
-        P = 2.0 * problem.weight_matrix()
-    return P, q, A, b, cones
+        return None, data.q_normal, data.A, b, data.cones
+    P = data.P_identity if problem.weights is None else sp.triu(sp.csc_matrix(2.0 * problem.weights), format="csc")
+    return P, data.q_zero, data.A, b, data.cones
 
 
 def _solve_cvxpy(problem: ForceProblem, solver: str, tol: float, max_iter: int, verbose: bool) -> BackendResult:
     import cvxpy as cp
 
-    if solver.upper() not in cp.installed_solvers():
+    if not isinstance(solver, str) or solver.upper() not in cp.installed_solvers():
         raise ValueError(f"cvxpy_solver: {solver!r} is not installed; installed: {cp.installed_solvers()}")
     grasp = problem.grasp
     x = cp.Variable(grasp.m)
@@ -86,18 +100,25 @@ def _solve_cvxpy(problem: ForceProblem, solver: str, tol: float, max_iter: int, 
     elif solver.upper() == "ECOS":
         solver_options = {"abstol": tol, "reltol": tol, "feastol": tol, "max_iters": max_iter}
     elif solver.upper() == "SCS":
-        solver_options = {"eps_abs": tol, "eps_rel": tol}
+        solver_options = {"eps_abs": tol, "eps_rel": tol, "max_iters": max(max_iter, 100_000)}
     try:
         cvx.solve(solver=solver.upper(), verbose=verbose, **solver_options)
     except cp.SolverError as exc:
-        return BackendResult(np.full(grasp.m, np.nan), "error", f"cvxpy/{solver}: {exc}")
+        return BackendResult(np.full(grasp.m, np.nan), "error", f"cvxpy/{solver}: {exc}", info={"backend": f"cvxpy/{solver.upper()}"})
     stats = cvx.solver_stats
     iterations = int(stats.num_iters or 0) if stats is not None else 0
     info = {"backend": f"cvxpy/{solver.upper()}"}
-    if cvx.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+    if cvx.status == cp.OPTIMAL:
         return BackendResult(np.asarray(x.value, float), "optimal", f"cvxpy/{solver}: {cvx.status}", iterations, info=info)
-    if cvx.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+    if cvx.status == cp.INFEASIBLE:
         return BackendResult(np.full(grasp.m, np.nan), "infeasible", f"cvxpy/{solver}: {cvx.status}", iterations, info=info)
+    if cvx.status in (cp.OPTIMAL_INACCURATE, cp.INFEASIBLE_INACCURATE):
+        # The solver stopped short of its tolerances: neither an answer nor a proof.
+        value = np.full(grasp.m, np.nan) if x.value is None else np.asarray(x.value, float)
+        return BackendResult(
+            value, "error", f"cvxpy/{solver}: {cvx.status} (not accepted: the solver missed its tolerances)",
+            iterations, info=info,
+        )
     if cvx.status == cp.USER_LIMIT:
         value = np.full(grasp.m, np.nan) if x.value is None else np.asarray(x.value, float)
         return BackendResult(value, "max_iter", f"cvxpy/{solver}: {cvx.status}", iterations, info=info)
@@ -120,10 +141,12 @@ def solve_socp(
     verbose: bool = False,
 ) -> BackendResult:
     """Exact-cone SOCP; ``backend`` is ``"clarabel"`` (direct) or ``"cvxpy"``."""
+    backend = choice(backend, "backend", BACKENDS)
+    tol = tolerance(tol)
+    max_iter = positive_int(max_iter, "max_iter")
+    verbose = boolean(verbose, "verbose")
     if backend == "cvxpy":
         return _solve_cvxpy(problem, cvxpy_solver, tol, max_iter, verbose)
-    if backend != "clarabel":
-        raise ValueError(f"backend: expected 'clarabel' or 'cvxpy', got {backend!r}")
     P, q, A, b, cones = conic_data(problem)
-    result = solve_conic(P, q, A, b, cones, tol=tol, max_iter=max_iter, verbose=verbose)
+    result = solve_conic(P, q, A, b, cones, tol=tol, max_iter=max_iter, verbose=verbose, P_upper=True)
     return BackendResult(result.x, result.status, result.message, result.iterations, info={"backend": "clarabel"})

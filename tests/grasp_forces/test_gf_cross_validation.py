@@ -107,33 +107,84 @@ def test_cases_mix_feasible_and_infeasible():
     assert set().union(*(g.models for g, _ in CASES)) == {"fp", "pcwf", "sf"}
 
 
+def inaccurate(sol) -> bool:
+    """cvxpy's *_inaccurate statuses: reported as "error", never as an answer."""
+    return sol.status == "error" and "inaccurate" in sol.message
+
+
+# Independent solvers behind cvxpy (its default, CLARABEL, is the direct path's solver):
+# ECOS (interior point, another code base) and SCS (first-order ADMM), at tight tolerances.
+INDEPENDENT = [("ECOS", 1e-9), ("SCS", 1e-10)]
+
+
+@pytest.mark.parametrize("solver, tol", INDEPENDENT, ids=[s for s, _ in INDEPENDENT])
 @pytest.mark.parametrize("objective", ["min_normal", "min_norm"])
-def test_socp_direct_agrees_with_cvxpy(objective):
+def test_socp_direct_agrees_with_an_independent_cvxpy_solver(objective, solver, tol):
+    compared = 0
     for grasp, wrench in CASES:
         direct = solve(grasp, wrench, "socp", objective)
-        modelled = solve(grasp, wrench, "socp", objective, backend="cvxpy")
-        assert direct.status == modelled.status, (grasp, wrench)
+        modelled = solve(grasp, wrench, "socp", objective, backend="cvxpy", cvxpy_solver=solver, tol=tol)
+        assert modelled.info.get("backend", f"cvxpy/{solver}") == f"cvxpy/{solver}"  # absent: decided before any backend
         assert_accepted(direct, wrench)
         assert_accepted(modelled, wrench)
+        if inaccurate(modelled):  # no claim either way; must stay rare
+            assert np.all(np.isnan(modelled.x)) or not modelled.success
+            continue
+        compared += 1
+        assert direct.status == modelled.status, (grasp, wrench, modelled.message)
+        if direct.success:
+            assert abs(direct.objective - modelled.objective) <= 1e-6 * max(1.0, abs(modelled.objective))
+    assert compared >= 0.9 * len(CASES)  # ECOS on min_norm: 11 of 120 inaccurate at 1e-9
+
+
+def test_cvxpy_inaccurate_is_not_optimal():
+    """ECOS stopped at its iteration limit reports optimal_inaccurate: not an answer."""
+    grasp, wrench = next((g, w) for g, w in CASES if solve(g, w).success)
+    sol = solve(grasp, wrench, "socp", backend="cvxpy", cvxpy_solver="ECOS", max_iter=3)
+    assert not sol.success and sol.status in ("error", "max_iter"), sol.message
+
+
+def test_socp_direct_agrees_with_cvxpy_clarabel():
+    """The modelling path itself (cvxpy's canonicalisation of the same cones), same solver."""
+    for grasp, wrench in CASES[:40]:
+        direct = solve(grasp, wrench, "socp", "min_norm")
+        modelled = solve(grasp, wrench, "socp", "min_norm", backend="cvxpy")
+        assert direct.status == modelled.status
         if direct.success:
             assert abs(direct.objective - modelled.objective) <= 1e-6 * max(1.0, abs(modelled.objective))
 
 
+def outer_relaxation(sol, wrench, facets) -> bool:
+    """An outer-pyramid solution that solved its relaxation: "optimal" when x is also in the
+    exact cones, else "error" with x kept (in the pyramid, G x = w) and a bound objective."""
+    assert not sol.exact_cone or sol.status == "infeasible"  # (decided before the backend)
+    assert_accepted(sol, wrench)  # "optimal" only inside the exact cones
+    if sol.success:
+        return True
+    if sol.status == "error" and sol.message.startswith("outer approximation"):
+        assert sol.cone_margin < -tol_of(wrench)
+        assert np.linalg.norm(sol.grasp.grasp_map() @ sol.x - wrench) <= tol_of(wrench)
+        assert_in_outer_pyramid(sol, wrench, facets)
+        assert math.isfinite(sol.objective)
+        return True
+    return False
+
+
 def test_pyramids_bracket_the_exact_cone_and_tighten():
+    rejected = 0
     for grasp, wrench in CASES:
         exact = solve(grasp, wrench, "socp")
         inner = [solve(grasp, wrench, "lp", facets=n, approximation="inner") for n in FACETS]
         outer = [solve(grasp, wrench, "lp", facets=n, approximation="outer") for n in FACETS]
         for sol in inner:
             assert_accepted(sol, wrench)
-        for n, sol in zip(FACETS, outer):
-            assert np.linalg.norm(grasp.grasp_map() @ sol.x - wrench) <= tol_of(wrench) or not sol.success
-            if sol.success:
-                assert_in_outer_pyramid(sol, wrench, n)
+            assert sol.exact_cone
+        solved = [outer_relaxation(sol, wrench, n) for n, sol in zip(FACETS, outer)]
+        rejected += sum(not s.success for s, ok in zip(outer, solved) if ok)
         if not exact.success:  # an inner pyramid lies inside the cones: no forces there either
             assert all(s.status == "infeasible" for s in inner)
             continue
-        assert all(s.success for s in outer)  # the outer pyramids contain the exact solution
+        assert all(solved)  # the outer pyramids contain the exact solution
         tol = 1e-6 * (1.0 + exact.objective)
         lows = [s.objective for s in outer]
         highs = [s.objective if s.success else math.inf for s in inner]
@@ -142,6 +193,7 @@ def test_pyramids_bracket_the_exact_cone_and_tighten():
         gaps = [h - lo for h, lo in zip(highs, lows)]
         assert all(later <= earlier + tol for earlier, later in zip(gaps, gaps[1:])), gaps
         assert highs[-1] < math.inf
+    assert rejected > 0  # the set exercises outer optima outside the exact cones
 
 
 def test_qp_pyramids_bracket_exact_min_norm():
@@ -153,8 +205,7 @@ def test_qp_pyramids_bracket_exact_min_norm():
         if not exact.success:
             assert inner.status == "infeasible"
             continue
-        assert outer.success
-        assert_in_outer_pyramid(outer, wrench, 16)
+        assert outer_relaxation(outer, wrench, 16)
         tol = 1e-6 * (1.0 + exact.objective)
         assert outer.objective <= exact.objective + tol
         if inner.success:

@@ -127,11 +127,43 @@ def test_force_closure_against_wrench_test_on_random_grasps():
 
 # --- quality metrics ---------------------------------------------------------------------
 @pytest.mark.parametrize("r", [0.02, 0.05, 0.3])
-def test_sigma_min_and_isotropy_closed_form(r):
-    """Two antipodal SF contacts at ±r e_y: G Gᵀ = diag(2, 2, 2, 2r², 2, 2r²)."""
+@pytest.mark.parametrize("L", [None, 1.0, 0.1])
+def test_sigma_min_and_isotropy_closed_form(r, L):
+    """Two antipodal SF contacts at ±r e_y: G Gᵀ = diag(2, 2, 2, 2r², 2, 2r²); with the moment
+    rows divided by L the singular values are √2 · (1, 1, 1, r/L, 1/L, r/L). L defaults to
+    the largest contact distance, r."""
     grasp = Grasp([Contact([0, -r, 0], [0, 1, 0], model="sf", torsional_mu=0.01), Contact([0, r, 0], [0, -1, 0], model="sf", torsional_mu=0.01)])
-    assert grasp.sigma_min() == pytest.approx(math.sqrt(2) * r)
-    assert grasp.isotropy() == pytest.approx(r)
+    scale = r if L is None else L
+    s = math.sqrt(2) * np.array([1, 1, 1, r / scale, 1 / scale, r / scale])
+    assert grasp.singular_values(L) == pytest.approx(np.sort(s)[::-1])
+    assert grasp.sigma_min(L) == pytest.approx(s.min())
+    assert grasp.isotropy(L) == pytest.approx(s.min() / s.max())
+
+
+def test_metrics_default_scale_is_unit_free():
+    """With the default torque scale, σ_min and isotropy of a point-contact grasp do not change
+    when the grasp is measured in other length units (every position × c)."""
+    base = sphere_contacts(TETRA)
+    for c in (0.01, 1.0, 20.0):
+        scaled = Grasp([Contact(c * k.position, k.normal, mu=k.mu) for k in base.contacts])
+        assert scaled.sigma_min() == pytest.approx(base.sigma_min(), rel=1e-9)
+        assert scaled.isotropy() == pytest.approx(base.isotropy(), rel=1e-9)
+        assert scaled.ferrari_canny() == pytest.approx(base.ferrari_canny(), rel=1e-9)
+    assert base.sigma_min(1.0) == pytest.approx(np.linalg.svd(base.grasp_map(), compute_uv=False)[-1])
+    with pytest.raises(ValueError, match="^torque_scale"):
+        base.isotropy(torque_scale=0)
+
+
+def test_one_rank_rule():
+    """force_closure, the range test and the metrics share one rank tolerance."""
+    from grasp_forces.grasp import RANK_RTOL, numerical_rank
+
+    grasp = sphere_contacts([[0, -1, 0], [0, 1, 0]])
+    assert grasp.rank == 5 == numerical_rank(grasp.singular_values(1.0))
+    assert not grasp.force_closure() and grasp.sigma_min() == 0.0
+    assert grasp.unreachable(np.array([0, 0, 0, 0, 1.0, 0])) == pytest.approx(1.0)
+    s = np.array([2.0, 1.0, 0.5 * RANK_RTOL * 2.0])
+    assert numerical_rank(s) == 2
 
 
 def test_metrics_of_rank_deficient_grasp_are_zero():
@@ -142,11 +174,16 @@ def test_metrics_of_rank_deficient_grasp_are_zero():
 
 
 def primitive_wrenches(grasp, facets, scale):
-    """The edges of the inscribed pyramids with unit normal force, mapped by G_i, scaled."""
+    """The edges of the inscribed pyramids with unit normal force, mapped by G_i, scaled;
+    a soft finger adds its two pure spins (0, 0, 1, ±μ_t), the extreme points of the
+    elliptic cone's section along m_n."""
     rows = []
     for c in grasp.contacts:
         for a in 2 * math.pi * np.arange(facets) / facets:
-            rows.append(c.grasp_map() @ [c.mu * math.cos(a), c.mu * math.sin(a), 1.0])
+            edge = [c.mu * math.cos(a), c.mu * math.sin(a), 1.0]
+            rows.append(c.grasp_map() @ (edge + [0.0] if c.model == "sf" else edge))
+        if c.model == "sf":
+            rows += [c.grasp_map() @ [0, 0, 1.0, spin] for spin in (c.torsional_mu, -c.torsional_mu)]
     return np.array(rows) * np.r_[np.ones(3), np.full(3, 1 / scale)]
 
 
@@ -156,10 +193,15 @@ def in_hull(points, w) -> bool:
     return linprog(np.zeros(len(points)), A_eq=A_eq, b_eq=np.append(w, 1), bounds=(0, None), method="highs").status == 0
 
 
-def test_ferrari_canny_is_the_largest_inscribed_ball():
+@pytest.mark.parametrize(
+    "grasp",
+    [sphere_contacts(TETRA), sphere_contacts(TETRA, "sf", torsional_mu=0.01), sphere_contacts([[0, -1, 0], [0, 1, 0]], "sf")],
+    ids=["tetra-pcwf", "tetra-sf", "antipodal-sf"],
+)
+def test_ferrari_canny_is_the_largest_inscribed_ball(grasp):
     """ε·u lies in the hull of primitive wrenches for every direction u; 1.01 ε·u does not
-    for some u (the support function min_u max_j u·w_j equals ε)."""
-    grasp = sphere_contacts(TETRA)
+    for some u (the support function min_u max_j u·w_j equals ε). The primitive wrenches
+    are rebuilt here from the cone definitions (SF: ±μ_t spin edges)."""
     eps = grasp.ferrari_canny(facets=8)
     assert eps > 0
     points = primitive_wrenches(grasp, 8, R)
@@ -173,6 +215,15 @@ def test_ferrari_canny_is_the_largest_inscribed_ball():
     facet = ConvexHull(points).equations
     nearest = facet[np.argmin(-facet[:, -1]), :-1]
     assert not in_hull(points, 1.01 * eps * nearest)
+
+
+def test_ferrari_canny_soft_finger_spin_edges_matter():
+    """Two antipodal soft fingers resist a moment about their axis only through the spin
+    edges ±μ_t: ε grows with μ_t, and the same grasp with point contacts has ε = 0."""
+    small = sphere_contacts([[0, -1, 0], [0, 1, 0]], "sf", torsional_mu=0.002).ferrari_canny()
+    large = sphere_contacts([[0, -1, 0], [0, 1, 0]], "sf", torsional_mu=0.01).ferrari_canny()
+    assert 0 < small < large
+    assert sphere_contacts([[0, -1, 0], [0, 1, 0]], "pcwf").ferrari_canny() == 0.0
 
 
 def test_ferrari_canny_grows_with_friction():
