@@ -2,7 +2,8 @@
 
 The pipeline's data types are in :mod:`motion.types`, its module interfaces and the
 :class:`~motion.pipeline.CoSAM2Pipeline` in :mod:`motion.pipeline`; the force generator
-(which imports grasp_forces) in :mod:`motion.forces`.  No simulator is imported.
+in :mod:`motion.forces`.  Contact models (wrench bases) and grasp maps are grasp_forces'
+(:mod:`motion.contact_kinematics`, :mod:`motion.quality`).  No simulator is imported.
 """
 
 from motion.compliance import ComplianceMotionController

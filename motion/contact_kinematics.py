@@ -13,7 +13,7 @@ import math
 import numpy as np
 from grasp_forces.contact import MODELS
 
-from motion.rigid import _adjoint_inverse_apply, adjoint, inverse, pose, relative_body_velocity
+from motion.rigid import _adjoint_inverse_apply, inverse, pose, relative_body_velocity
 from motion.surfaces import Plane, Sphere, Surface
 from motion.types import ContactCoordinates
 

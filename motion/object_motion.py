@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from motion.rigid import adjoint, check_pose, exp_se3, inverse, log_se3
+from motion.rigid import adjoint, check_pose, cross, exp_se3, inverse, log_se3
 from motion.types import ObjectTarget
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -30,7 +30,7 @@ def gravity_wrench(R_po, mass: float, com=(0.0, 0.0, 0.0), gravity=GRAVITY) -> n
     """F^d cancelling the weight (conventions.md, eq. 11): force −m g written in O,
     moment com × force about the origin of O."""
     f = -mass * np.asarray(R_po).T @ np.asarray(gravity, dtype=float)
-    return np.concatenate([f, np.cross(np.asarray(com, dtype=float), f)])
+    return np.concatenate([f, cross(np.asarray(com, dtype=float), f)])
 
 
 def tracking_twist(g_po, g_d, V_d, gain: float) -> np.ndarray:
