@@ -1,5 +1,6 @@
 """Finger kinematics (MLS Ch. 3): serial chains by the product of exponentials, body
-Jacobians, and differential inverse kinematics by damped least squares with joint limits.
+Jacobians, and differential inverse kinematics by damped least squares with joint limits
+and optional task-space weights (row selection for fingers with fewer than 6 joints).
 """
 
 from __future__ import annotations
@@ -96,17 +97,48 @@ def dls_rates(J, V, damping: float = 1e-3) -> np.ndarray:
     return J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(J.shape[0]), np.asarray(V, dtype=float))
 
 
-def limited_dls_rates(J, V, theta, lower, upper, dt: float, damping: float = 1e-3) -> np.ndarray:
-    """DLS rates that keep θ + θ̇ dt within [lower, upper]: a joint that would cross a limit
-    is stopped at it and the others re-solve the remaining twist (clamping loop)."""
+def task_weights(weights) -> np.ndarray | None:
+    """Check a task-space weight: None (all six rows, weight 1) or six non-negative finite
+    weights on the rows (v_x, v_y, v_z, ω_x, ω_y, ω_z) of the twist, at least one positive.
+    A weight of 0 removes the row (row selection)."""
+    if weights is None:
+        return None
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
+        raise ValueError(f"weights must be 6 non-negative finite task-space weights (v, ω), not all 0, got {weights!r}")
+    return w
+
+
+def weighted_rows(J, V, weights=None) -> tuple[np.ndarray, np.ndarray]:
+    """(W^½ J, W^½ V) on the rows of positive weight, W = diag(weights) (None: J, V).
+    The DLS of the result minimises ‖W^½ (J θ̇ − V)‖² + λ²‖θ̇‖²; zero-weight rows are
+    dropped, so they cost nothing and need no damping."""
     J = np.asarray(J, dtype=float)
+    V = np.asarray(V, dtype=float)
+    w = task_weights(weights)
+    if w is None:
+        return J, V
+    if J.shape[0] != 6 or V.shape != (6,):
+        raise ValueError(f"weights apply to a (6, n) Jacobian and a 6-vector twist, got {J.shape} and {V.shape}")
+    keep = w > 0
+    s = np.sqrt(w[keep])
+    return s[:, None] * J[keep], s * V[keep]
+
+
+def limited_dls_rates(J, V, theta, lower, upper, dt: float, damping: float = 1e-3, weights=None) -> np.ndarray:
+    """DLS rates that keep θ + θ̇ dt within [lower, upper]: a joint that would cross a limit
+    is stopped at it and the others re-solve the remaining twist (clamping loop).
+
+    ``weights``: optional task-space weights of the twist's rows (:func:`weighted_rows`):
+    the rates minimise ‖W^½ (J θ̇ − V)‖² + damping²‖θ̇‖²; None weighs v and ω alike."""
+    J, V = weighted_rows(J, V, weights)
     theta = np.asarray(theta, dtype=float)
     lo, hi = (np.asarray(lower, dtype=float) - theta) / dt, (np.asarray(upper, dtype=float) - theta) / dt
     lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)  # a joint already past a limit may only return
     rates = np.zeros(J.shape[1])
     free = np.ones(J.shape[1], dtype=bool)
     for _ in range(J.shape[1]):
-        residual = np.asarray(V, dtype=float) - J[:, ~free] @ rates[~free]
+        residual = V - J[:, ~free] @ rates[~free]
         rates[free] = dls_rates(J[:, free], residual, damping) if free.any() else 0.0
         over = free & ((rates < lo) | (rates > hi))
         if not over.any():
@@ -138,16 +170,48 @@ class DLSInverseKinematics:
     ``chains``: one SerialChain per finger (its model gives Jacobians and limits), or None
     when the simulator supplies every Jacobian; then ``lower``/``upper`` (lists, one array
     per finger) give the limits, default none.
+
+    ``weights``: task-space weights W = diag(w) on the twist's rows (v_x, v_y, v_z, ω_x,
+    ω_y, ω_z) in F_i, so that θ̇ minimises ‖W^½ (J θ̇ − V)‖² + damping²‖θ̇‖² (subject to
+    the limits).  None (default) weighs v and ω alike (W = I, the behaviour before
+    weights existed); six weights apply to every finger; a sequence of six-weight rows
+    (or None) gives one per finger.  A weight of 0 drops the row: ``(1, 1, 1, 0, 0, 0)``
+    makes a finger with fewer than 6 joints realise the fingertip point velocity and
+    ignore the rotation it cannot make.  Weights are relative: on mixed rows they trade
+    m/s against rad/s, i.e. a weight ratio w_ω/w_v is a length².
     """
 
     def __init__(self, chains: Sequence[SerialChain] | None = None, damping: float = 1e-3,
-                 lower: Sequence[np.ndarray] | None = None, upper: Sequence[np.ndarray] | None = None):
+                 lower: Sequence[np.ndarray] | None = None, upper: Sequence[np.ndarray] | None = None,
+                 weights=None):
         if not damping >= 0.0:
             raise ValueError("damping must be non-negative")
         self.chains = None if chains is None else list(chains)
         self.damping = float(damping)
         self.lower = lower
         self.upper = upper
+        self.weights = self._check_weights(weights)
+
+    @staticmethod
+    def _check_weights(weights):
+        if weights is None:
+            return None
+        try:
+            rows = list(weights)
+            if len(rows) == 6 and all(np.isscalar(w) for w in rows):
+                return task_weights(rows)
+            return [task_weights(w) for w in rows]
+        except (TypeError, ValueError):
+            raise ValueError(f"weights must be 6 non-negative task-space weights (v, ω), not all 0, or one such "
+                             f"row (or None) per finger, got {weights!r}") from None
+
+    def finger_weights(self, finger: int) -> np.ndarray | None:
+        """The task-space weights of ``finger`` (None: W = I)."""
+        if self.weights is None or isinstance(self.weights, np.ndarray):
+            return self.weights
+        if not 0 <= finger < len(self.weights):
+            raise ValueError(f"no task-space weights for finger {finger}: {len(self.weights)} rows given")
+        return self.weights[finger]
 
     def _limits(self, finger: int, n: int) -> tuple[np.ndarray, np.ndarray]:
         if self.chains is not None:
@@ -164,5 +228,5 @@ class DLSInverseKinematics:
     def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
         theta = np.asarray(theta, dtype=float)
         lo, hi = self._limits(finger, theta.size)
-        rates = limited_dls_rates(jacobian, twist, theta, lo, hi, dt, self.damping)
+        rates = limited_dls_rates(jacobian, twist, theta, lo, hi, dt, self.damping, self.finger_weights(finger))
         return np.clip(theta + rates * dt, lo, hi), rates

@@ -38,7 +38,7 @@ def add_parser(subparsers) -> None:
                         help="section-5 (default): two flat fingertips, 100 mm lift; three-finger: "
                              "articulated hand, 50 mm lift and 30° turn")
     parser.add_argument("--method", default=None,
-                        help="grasp_forces method of the Grasping Force Generator (default socp)")
+                        help="grasp_forces method of the Grasping Force Generator (default bhm)")
     parser.add_argument("--law", default=None, metavar="{coordinated,individual}",
                         help="coordinated (eqs. 5-7) or individual (eq. 4) motion law (default: coordinated "
                              "for section-5, individual for three-finger)")
@@ -47,7 +47,7 @@ def add_parser(subparsers) -> None:
                         help="simulated seconds after the grasp is acquired (default 10 for section-5, 6 for three-finger)")
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     parser.add_argument("--video", action="store_true", help="also render video.gif (headless, MUJOCO_GL=egl)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (it is shown only when stderr is a terminal)")
     parser.set_defaults(func=run)
 
 
@@ -152,7 +152,10 @@ def run(args) -> int:
             from sim.video import VideoRecorder
 
             recorder = VideoRecorder(loop.physics)
-        bar = tqdm(total=round(config.duration / loop.control_dt), unit="tick", disable=args.no_progress,
+        # disable=None: a bar only when stderr is a terminal, so logs and pipes (CI) get
+        # no carriage-return updates; the summary table is printed either way.
+        bar = tqdm(total=round(config.duration / loop.control_dt), unit="tick",
+                   disable=True if args.no_progress else None, mininterval=0.5,
                    desc=f"{config.scenario} ({config.method}, {config.law})")
 
         def on_tick(current) -> None:

@@ -24,10 +24,10 @@ from motion.compliance import ComplianceMotionController, section5_gain
 from motion.contact_kinematics import force_frame
 from motion.coordinated import CoordinatedMotionGenerator
 from motion.forces import GraspForceGenerator
-from motion.kinematics import DLSInverseKinematics, limited_dls_rates
+from motion.kinematics import DLSInverseKinematics
 from motion.object_motion import StraightLineMotion, WaypointMotion
 from motion.pipeline import CoSAM2Pipeline, sensed_contacts
-from motion.quality import ContactDistanceQuality, GraspMapQuality
+from motion.quality import ContactDistanceQuality, GraspMapQuality, characteristic_length
 from motion.rigid import exp_so3, log_so3
 from motion.types import SensedState
 from sim.loop import ClosedLoop, LoopConfig, RunLog, check_forces
@@ -36,6 +36,8 @@ from sim.sensing import SensorNoise, fingertip_surface, object_surface
 
 SCENARIOS = ("section-5", "three-finger")
 LAWS = ("coordinated", "individual")
+#: Task-space weights of the three-finger hand's IK: the fingertip point velocity only.
+POINT_VELOCITY_ROWS = (1.0, 1.0, 1.0, 0.0, 0.0, 0.0)
 
 
 def force_methods() -> tuple[str, ...]:
@@ -45,9 +47,9 @@ def force_methods() -> tuple[str, ...]:
     return tuple(sorted(available_methods()))
 
 
-#: Default Grasping Force Generator of both scenarios.  The issue asks for ``bhm`` on
-#: the three-finger hand; docs/simulation.md says why it is not the default yet.
-DEFAULT_METHOD = "socp"
+#: Default Grasping Force Generator of both scenarios: the paper's BHM (grasp_forces'
+#: ``bhm``), as issue 5 asks for the three-finger hand.
+DEFAULT_METHOD = "bhm"
 
 
 @dataclass(frozen=True)
@@ -105,27 +107,6 @@ class ExperimentConfig:
         return cls(**base)
 
 
-class TranslationalIK:
-    """Inverse kinematics for a finger with fewer than 6 joints (the three-finger hand):
-    limited DLS on the translational rows of the body Jacobian only, so the fingertip
-    point velocity is realised exactly and the (unreachable) rest of the twist is left
-    to the joints' kinematics.  With the individual law resolved in joint space the
-    commanded twist lies in range(J) and this is exact (motion's DLS weighs v and ω
-    alike, which for a 3-joint finger trades the contact velocity against rotation)."""
-
-    def __init__(self, lower, upper, damping: float = 1e-3):
-        self.lower, self.upper, self.damping = list(lower), list(upper), float(damping)
-
-    def jacobian(self, finger: int, theta) -> np.ndarray:
-        raise ValueError("the simulator supplies every Jacobian")
-
-    def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
-        theta = np.asarray(theta, dtype=float)
-        lo, hi = self.lower[finger], self.upper[finger]
-        rates = limited_dls_rates(np.asarray(jacobian)[:3], np.asarray(twist)[:3], theta, lo, hi, dt, self.damping)
-        return np.clip(theta + rates * dt, lo, hi), rates
-
-
 def _joint_limits(hand: HandModel) -> tuple[list[np.ndarray], list[np.ndarray]]:
     physics = hand.physics()
     lower, upper = [], []
@@ -174,7 +155,10 @@ def build(config: ExperimentConfig) -> Scenario:
         # fingertip force, since z_f is not the contact normal on a round tip.
         model, gains = "pcwf", np.diag([config.k_normal] * 3 + [0.0] * 3)
         resolution = "joint"
-        ik = TranslationalIK(*_joint_limits(hand))
+        # 3 joints cannot set the fingertip orientation: the IK realises the fingertip
+        # point velocity (translational rows only); with the joint-space individual law
+        # the commanded twist lies in range(J), so this is exact.
+        ik = DLSInverseKinematics(None, 1e-3, *_joint_limits(hand), weights=POINT_VELOCITY_ROWS)
     obj = object_surface(hand)
     tips = [fingertip_surface(f.tip_shape, f.tip_radius) for f in hand.fingers]
     settings = hand.settings
@@ -190,7 +174,8 @@ def build(config: ExperimentConfig) -> Scenario:
         motion = StraightLineMotion((0.0, 0.0, config.lift), config.move_time, start_pose=start, **common)
     else:
         motion = WaypointMotion([0.0, config.move_time], [start, target], **common)
-    quality = ContactDistanceQuality(obj) if len(tips) == 2 else GraspMapQuality(obj, model=model)
+    quality = (ContactDistanceQuality(obj) if len(tips) == 2
+               else GraspMapQuality(obj, model=model, length=characteristic_length(obj)))
     coordinator = CoordinatedMotionGenerator(obj, tips, quality=quality, law=config.law, lam=config.lam,
                                              model=model, resolution=resolution)
     forces = GraspForceGenerator(obj, tips, mu=mu, model=model, torsional_mu=torsional, method=config.method)

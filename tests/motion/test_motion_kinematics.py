@@ -104,3 +104,77 @@ def test_bad_input_names_the_field():
         finger().forward([0.0, 1.0])
     with pytest.raises(ValueError, match="lower"):
         finger(lower=np.ones(5), upper=np.zeros(5))
+
+
+def three_joint_finger(lower=None, upper=None):
+    """A 3-joint finger like the simulator's three-finger hand: abduction about the radial
+    axis, two flexions (links 80 and 70 mm); it cannot set its fingertip orientation."""
+    twists = [revolute_twist([0, 1, 0], [0, 0, 0]), revolute_twist([1, 0, 0], [0, 0, 0]),
+              revolute_twist([1, 0, 0], [0, 0.08, 0])]
+    return SerialChain(twists, pose(p=[0, 0.15, 0]), lower, upper)
+
+
+def test_task_space_weights_are_the_weighted_least_squares_closed_form():
+    # θ̇ = argmin ‖W^½(Jθ̇ − V)‖² + λ²‖θ̇‖² = (JᵀWJ + λ²I)⁻¹ JᵀW V (normal equations, in joint
+    # space — a different formula from the row-space DLS the module evaluates).
+    chain = finger()
+    for weights in ([1, 1, 1, 0.01, 0.01, 0.01], [2.0, 0.5, 1.0, 3.0, 0.0, 1.0], [1, 1, 1, 0, 0, 0]):
+        for damping in (1e-3, 0.05):
+            th = RNG.uniform(-1, 1, chain.n)
+            J, V = chain.body_jacobian(th), RNG.normal(size=6)
+            W = np.diag(weights)
+            expected = np.linalg.solve(J.T @ W @ J + damping**2 * np.eye(chain.n), J.T @ W @ V)
+            ik = DLSInverseKinematics([chain], damping=damping, weights=weights)
+            _, rates = ik.joint_step(0, th, V, J, 1e-3)
+            np.testing.assert_allclose(rates, expected, rtol=1e-9, atol=1e-12)
+
+
+def test_row_selection_without_damping_is_the_least_squares_solution_of_the_kept_rows():
+    chain = three_joint_finger()
+    th = np.array([0.1, 0.4, 0.6])
+    J, V = chain.body_jacobian(th), RNG.normal(size=6)
+    rates = limited_dls_rates(J, V, th, -np.inf * np.ones(3), np.inf * np.ones(3), 0.01, 0.0,
+                              weights=[1, 1, 1, 0, 0, 0])
+    np.testing.assert_allclose(rates, np.linalg.solve(J[:3], V[:3]), rtol=1e-10)
+    np.testing.assert_allclose(J[:3] @ rates, V[:3], atol=1e-12)  # the point velocity, exactly
+
+
+def test_default_weights_are_unchanged_and_uniform_weights_change_nothing():
+    chain = finger()
+    th = RNG.uniform(-1, 1, chain.n)
+    J, V = chain.body_jacobian(th), RNG.normal(size=6)
+    old = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), V)  # the unweighted DLS
+    for ik in (DLSInverseKinematics([chain]), DLSInverseKinematics([chain], weights=np.ones(6)),
+               DLSInverseKinematics([chain], weights=[None])):
+        np.testing.assert_allclose(ik.joint_step(0, th, V, J, 0.01)[1], old, atol=1e-10)
+
+
+def test_three_joint_finger_reaches_position_targets_ignoring_orientation():
+    lower, upper = np.array([-0.6, -0.3, 0.0]), np.array([0.6, 1.6, 2.0])
+    chain = three_joint_finger(lower, upper)
+    selected = DLSInverseKinematics([chain], damping=1e-4, weights=[1, 1, 1, 0, 0, 0])
+    plain = DLSInverseKinematics([chain], damping=1e-4)
+    dt = 0.01
+    for _ in range(5):
+        target = chain.forward(RNG.uniform(lower + 0.1, upper - 0.1))[:3, 3]
+        start = RNG.uniform(lower + 0.1, upper - 0.1)
+        final = {}
+        for name, ik in (("selected", selected), ("plain", plain)):
+            th = start.copy()
+            for _ in range(400):  # resolved-rate control, gain 10 /s on the position error
+                g, J = chain.forward_and_body_jacobian(th)
+                V = np.concatenate([g[:3, :3].T @ (10.0 * (target - g[:3, 3])), np.zeros(3)])
+                th, _ = ik.joint_step(0, th, V, J, dt)
+                assert np.all(th >= lower - 1e-12) and np.all(th <= upper + 1e-12)
+            final[name] = np.linalg.norm(chain.forward(th)[:3, 3] - target)
+        assert final["selected"] < 1e-8
+        # Weighing ω alike, the zero rotation the finger cannot hold competes with the
+        # translation: the unweighted DLS settles centimetres away (a compromise).
+        assert final["plain"] > 1e-3
+
+
+@pytest.mark.parametrize("weights", [[1, 1, 1], [1, 1, 1, 0, 0, -1], [0] * 6, [1, 1, np.nan, 1, 1, 1],
+                                     [[1] * 6, [1, 2]]])
+def test_bad_task_space_weights_name_the_field(weights):
+    with pytest.raises(ValueError, match="weights"):
+        DLSInverseKinematics(None, weights=weights)

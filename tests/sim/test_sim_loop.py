@@ -82,17 +82,33 @@ def test_larger_step_size_converges_faster(coordinated):
 
 
 def test_two_force_methods_give_the_same_behaviour(coordinated):
-    # socp (interior point on the exact cones, min Σ f_n) and qp (OSQP's ADMM on the
-    # 8-facet pyramid, min ‖x‖²): here the weight is carried along a pyramid edge, so
-    # both reach the same optimum by different algorithms, and the loop must behave alike.
-    _, _, socp, _ = coordinated
-    _, _, qp, summary = _run(ExperimentConfig(method="qp", duration=1.5, move_time=2.5))
-    k = len(qp["time"])
+    # bhm (the paper's projected gradient flow, the default) and bhm-newton (damped Newton
+    # on the same Φ = tr(P + P⁻¹) restricted to G x = w): the same optimum reached by
+    # different algorithms, so the loop must behave alike, forces included.
+    _, _, bhm, _ = coordinated
+    assert experiment.DEFAULT_METHOD == "bhm"
+    _, _, newton, summary = _run(ExperimentConfig(method="bhm-newton", duration=1.5, move_time=2.5))
+    k = len(newton["time"])
     assert not summary["dropped"]
-    np.testing.assert_allclose(qp["object_position"], socp["object_position"][:k], atol=5e-4)
-    np.testing.assert_allclose(qp["alpha_o"], socp["alpha_o"][:k], atol=math.radians(0.1))
-    np.testing.assert_allclose(qp["x_desired"], socp["x_desired"][:k], rtol=0.01, atol=1e-3)
-    np.testing.assert_allclose(qp["normal_force"], socp["normal_force"][:k], rtol=0.01)
+    np.testing.assert_allclose(newton["object_position"], bhm["object_position"][:k], atol=5e-4)
+    np.testing.assert_allclose(newton["alpha_o"], bhm["alpha_o"][:k], atol=math.radians(0.1))
+    np.testing.assert_allclose(newton["x_desired"], bhm["x_desired"][:k], rtol=0.01, atol=1e-3)
+    np.testing.assert_allclose(newton["normal_force"], bhm["normal_force"][:k], rtol=0.01)
+
+
+def test_a_different_force_objective_changes_the_forces_not_the_motion(coordinated):
+    # socp minimises Σ f_n (on the cone boundary); bhm's Φ keeps a margin inside the cones
+    # and squeezes harder.  The motion — object path and contact rolling — does not
+    # depend on the force distribution, and both hold the ball.
+    _, _, bhm, bhm_summary = coordinated
+    _, _, socp, summary = _run(ExperimentConfig(method="socp", duration=1.5, move_time=2.5))
+    k = len(socp["time"])
+    assert not summary["dropped"]
+    np.testing.assert_allclose(socp["object_position"], bhm["object_position"][:k], atol=5e-4)
+    np.testing.assert_allclose(socp["alpha_o"], bhm["alpha_o"][:k], atol=math.radians(0.1))
+    settled = socp["time"] > 0.3
+    assert np.all(bhm["normal_force"][:k][settled] > socp["normal_force"][settled])
+    assert bhm_summary["max_friction_ratio"] < summary["max_friction_ratio"] < 0.95
 
 
 def test_three_finger_hand_lifts_and_turns_the_ball():
