@@ -21,7 +21,6 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from grasp_forces.cones import soc_map
 
 #: Clarabel status → the library's status vocabulary. "Almost" statuses are Clarabel's
 #: reduced-accuracy ones: kept (the message says so) and left to the library's own
@@ -82,10 +81,11 @@ class ConeBlocks:
 class ConeRows:
     """A grasp's cones as rows A x + s = b, s ∈ R₊^{n_nonneg} × SOC(d₁) × … (COO triplets).
 
-    Non-negative rows come first (FP: f_n − t ≥ 0; f_max: f_max − f_n − t ≥ 0), then
-    one block per PCWF/SF contact in contact order: S_i x_i − t e₁ ∈ SOC
-    (:func:`grasp_forces.cones.soc_map`). t is the ``shift`` variable, absent (0) unless
-    given. The arrays are read-only.
+    Non-negative rows come first (FP: f_n − t ≥ 0; f_max: f_max − f_n − t ≥ 0, in
+    contact order), then one block per PCWF/SF contact in contact order:
+    S_i x_i − t e₁ ∈ SOC (:func:`grasp_forces.cones.soc_map`). t is the ``shift``
+    variable, absent unless given. The arrays are read-only; ``key`` identifies the
+    sparsity pattern (the same for every grasp with the same models and limits).
     """
 
     rows: np.ndarray
@@ -95,6 +95,7 @@ class ConeRows:
     n: int
     n_nonneg: int
     soc_dims: tuple[int, ...]
+    key: tuple
 
     @property
     def size(self) -> int:
@@ -112,78 +113,124 @@ class ConeRows:
         return cones + [clarabel.SecondOrderConeT(d) for d in self.soc_dims]
 
 
+#: Nonzeros of S_i (row, column, parameter) per model: parameter 0 is 1, 1 is μ, 2 is μ/μ_t.
+_SOC_ENTRIES = {
+    "pcwf": ((0, 2, 1), (1, 0, 0), (2, 1, 0)),
+    "sf": ((0, 2, 1), (1, 0, 0), (2, 1, 0), (3, 3, 2)),
+}
+_SOC_DIM = {"pcwf": 3, "sf": 4}
+
+
+@dataclass(frozen=True)
+class _Pattern:
+    rows: np.ndarray
+    cols: np.ndarray
+    coef: np.ndarray  # vals = coef · params[param]
+    param: np.ndarray  # index into (1, μ_1..μ_k, (μ/μ_t)_1..k)
+    b_param: np.ndarray  # b = fmax_params[b_param], fmax_params = (0, f_max_1..k)
+    n_nonneg: int
+    soc_dims: tuple[int, ...]
+
+
+@lru_cache(maxsize=512)
+def _pattern(signature: tuple, n: int, shift: int | None) -> _Pattern:
+    """The rows of :func:`cone_rows` for one (model, dim, has f_max) per contact signature."""
+    k = len(signature)
+    rows, cols, coef, param, b_param = [], [], [], [], []
+
+    def entry(r, c, sign, p):
+        rows.append(r)
+        cols.append(c)
+        coef.append(sign)
+        param.append(p)
+
+    r = offset = 0
+    for i, (model, dim, limited) in enumerate(signature):
+        normal = offset + (0 if model == "fp" else 2)
+        if model == "fp":
+            entry(r, normal, -1.0, 0)
+            if shift is not None:
+                entry(r, shift, 1.0, 0)
+            b_param.append(0)
+            r += 1
+        if limited:
+            entry(r, normal, 1.0, 0)
+            if shift is not None:
+                entry(r, shift, 1.0, 0)
+            b_param.append(1 + i)
+            r += 1
+        offset += dim
+    n_nonneg = r
+    soc_dims = []
+    offset = 0
+    for i, (model, dim, _) in enumerate(signature):
+        if model != "fp":
+            for row, col, p in _SOC_ENTRIES[model]:
+                entry(r + row, offset + col, -1.0, 0 if p == 0 else p * k - k + 1 + i)
+            if shift is not None:
+                entry(r, shift, 1.0, 0)
+            b_param += [0] * _SOC_DIM[model]
+            soc_dims.append(_SOC_DIM[model])
+            r += _SOC_DIM[model]
+        offset += dim
+    arrays = [np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64), np.array(coef), np.array(param, dtype=np.int64),
+              np.array(b_param, dtype=np.int64)]
+    for array in arrays:
+        array.setflags(write=False)
+    return _Pattern(*arrays, n_nonneg, tuple(soc_dims))
+
+
 def cone_rows(grasp, n: int | None = None, shift: int | None = None, f_max: bool = True) -> ConeRows:
     """The rows of ``grasp``'s friction cones over n ≥ m variables (x first).
 
     ``shift``: index of a margin variable t subtracted from every cone (the rows then
     say each contact lies t inside its cone, and t below f_max); ``f_max``: include the
-    actuator limits f_n ≤ f_max.
+    actuator limits f_n ≤ f_max. The pattern is cached per contact-model signature, so
+    a fresh grasp pays only for filling in its μ, μ_t and f_max.
     """
     n = grasp.m if n is None else int(n)
-    rows: list[int] = []
-    cols: list[int] = []
-    vals: list[float] = []
-    b: list[float] = []
+    contacts = grasp.contacts
+    signature = tuple((c.model, c.dim, f_max and c.f_max is not None) for c in contacts)
+    pattern = _pattern(signature, n, shift)
+    mu = [c.mu for c in contacts]
+    ratio = [c.mu / c.torsional_mu if c.model == "sf" else 0.0 for c in contacts]
+    params = np.array([1.0] + mu + ratio)
+    limits = np.array([0.0] + [c.f_max if c.f_max is not None else 0.0 for c in contacts])
+    vals = pattern.coef * params[pattern.param]
+    b = limits[pattern.b_param]
+    vals.setflags(write=False)
+    b.setflags(write=False)
+    return ConeRows(pattern.rows, pattern.cols, vals, b, n, pattern.n_nonneg, pattern.soc_dims, (signature, n, shift))
 
-    def row(entries, rhs):
-        r = len(b)
-        for col, val in entries:
-            rows.append(r)
-            cols.append(col)
-            vals.append(val)
-        if shift is not None:
-            rows.append(r)
-            cols.append(shift)
-            vals.append(1.0)
-        b.append(rhs)
 
-    soc = []
-    for offset, contact in zip(grasp.offsets, grasp.contacts):
-        n_idx = int(offset) + contact.contact_model.normal_index
-        if contact.model == "fp":
-            row([(n_idx, -1.0)], 0.0)
-        else:
-            soc.append((int(offset), contact))
-        if f_max and contact.f_max is not None:
-            row([(n_idx, 1.0)], contact.f_max)
-    n_nonneg = len(b)
-    soc_dims = []
-    for offset, contact in soc:
-        S = soc_map(contact)
-        for i in range(S.shape[0]):
-            r = len(b)
-            for j in np.flatnonzero(S[i]):
-                rows.append(r)
-                cols.append(offset + int(j))
-                vals.append(-float(S[i, j]))
-            if shift is not None and i == 0:
-                rows.append(r)
-                cols.append(shift)
-                vals.append(1.0)
-            b.append(0.0)
-        soc_dims.append(S.shape[0])
-    arrays = [np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64), np.array(vals, dtype=float), np.array(b)]
-    for array in arrays:
+@lru_cache(maxsize=512)
+def _stacked(key: tuple, top: int, n: int):
+    """CSC order of [dense top rows (all entries, column-major); cone rows] for one pattern."""
+    signature, _, shift = key
+    pattern = _pattern(signature, n, shift)
+    rows = np.concatenate((np.tile(np.arange(top), n), pattern.rows + top))
+    cols = np.concatenate((np.repeat(np.arange(n), top), pattern.cols))
+    order = np.lexsort((rows, cols))
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cols, minlength=n), out=indptr[1:])
+    indices = rows[order]
+    for array in (order, indices, indptr):
         array.setflags(write=False)
-    return ConeRows(*arrays, n, n_nonneg, tuple(soc_dims))
+    return order, indices, indptr
 
 
 def assemble(n: int, zero_A: np.ndarray, zero_b: np.ndarray, cones: ConeRows, nonneg_A=None, nonneg_b=None):
     """(A, b, K) in Clarabel's order — zero rows, extra non-negative rows, then ``cones`` —
-    with A built straight in CSC form (no dense stacking, no format conversion)."""
+    with A built straight in CSC form from a cached pattern (the dense rows are stored
+    in full, zeros included, so the pattern does not depend on their values)."""
     zero_A = np.asarray(zero_A, dtype=float).reshape(-1, n)
     extra_A = np.zeros((0, n)) if nonneg_A is None else np.asarray(nonneg_A, dtype=float).reshape(-1, n)
     extra_b = np.zeros(0) if nonneg_b is None else np.asarray(nonneg_b, dtype=float)
     dense = np.vstack((zero_A, extra_A)) if len(extra_A) else zero_A
-    dense_rows, dense_cols = np.nonzero(dense)
     top = dense.shape[0]
-    rows = np.concatenate((dense_rows, cones.rows + top))
-    cols = np.concatenate((dense_cols, cones.cols))
-    vals = np.concatenate((dense[dense_rows, dense_cols], cones.vals))
-    order = np.lexsort((rows, cols))
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(cols, minlength=n), out=indptr[1:])
-    A = sp.csc_matrix((vals[order], rows[order], indptr), shape=(top + cones.size, n))
+    order, indices, indptr = _stacked(cones.key, top, n)
+    data = np.concatenate((dense.ravel(order="F"), cones.vals))[order]
+    A = sp.csc_matrix((data, indices, indptr), shape=(top + cones.size, n))
     b = np.concatenate((np.asarray(zero_b, dtype=float), extra_b, cones.b))
     K = []
     if len(zero_A):
@@ -193,6 +240,11 @@ def assemble(n: int, zero_A: np.ndarray, zero_b: np.ndarray, cones: ConeRows, no
         K.append(clarabel.NonnegativeConeT(n_nonneg))
     K.extend(clarabel.SecondOrderConeT(d) for d in cones.soc_dims)
     return A, b, K
+
+
+@lru_cache(maxsize=64)
+def _zero_P(n: int) -> sp.csc_matrix:
+    return sp.csc_matrix((n, n))
 
 
 def upper_csc(P) -> sp.csc_matrix:
@@ -224,7 +276,7 @@ def solve_conic(
     """
     n = len(q)
     if P is None:
-        P = sp.csc_matrix((n, n))
+        P = _zero_P(n)  # shared: Clarabel copies its data
     elif not P_upper:
         P = upper_csc(P)
     if not sp.issparse(A):

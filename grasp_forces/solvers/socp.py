@@ -15,6 +15,7 @@ f_n ≥ 0 (FP); f_n ≤ f_max where a contact has a limit. Objectives: ``"min_no
 from __future__ import annotations
 
 import weakref
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -41,9 +42,12 @@ class _GraspData:
         self.q_normal = np.zeros(m)
         self.q_normal[grasp.normal_indices] = 1.0
         self.q_zero = np.zeros(m)
-        self.P_identity = sp.identity(m, format="csc") * 2.0
         for array in (self.q_normal, self.q_zero):
             array.setflags(write=False)
+
+    @cached_property
+    def P_identity(self) -> sp.csc_matrix:
+        return sp.identity(len(self.q_zero), format="csc") * 2.0
 
 
 _GRASP_DATA: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()

@@ -66,6 +66,24 @@ W = [0, 0, 9.81, 0, 0, 0]
         ((W, "lp"), {"facets": 8.5}, "facets"),
         ((W, "lp"), {"approximation": "middle"}, "approximation"),
         ((W, "qp"), {"tol": -1}, "tol"),
+        ((W, "socp"), {"tol": -1}, "tol"),
+        ((W, "socp"), {"tol": np.nan}, "tol"),
+        ((W, "socp"), {"tol": 5}, "tol"),
+        ((W, "socp"), {"tol": "tight"}, "tol"),
+        ((W, "socp"), {"max_iter": "abc"}, "max_iter"),
+        ((W, "socp"), {"max_iter": 0}, "max_iter"),
+        ((W, "socp"), {"max_iter": 2.5}, "max_iter"),
+        ((W, "socp"), {"max_iter": True}, "max_iter"),
+        ((W, "socp"), {"verbose": "yes"}, "verbose"),
+        ((W, "socp"), {"backend": "cvxpy", "tol": -1}, "tol"),
+        ((W, "socp"), {"backend": "cvxpy", "cvxpy_solver": 3}, "cvxpy_solver"),
+        ((W, "lp"), {"max_iter": -3}, "max_iter"),
+        ((W, "lp"), {"max_iter": "abc"}, "max_iter"),
+        ((W, "lp"), {"tol": 0}, "tol"),
+        ((W, "qp"), {"max_iter": "abc"}, "max_iter"),
+        ((W, "qp"), {"verbose": 1}, "verbose"),
+        ((W, "qp"), {"solver_options": [1]}, "solver_options"),
+        ((W, "qp"), {"solver": None}, "solver"),
     ],
 )
 def test_solve_rejects(args, kwargs, field):
@@ -75,6 +93,15 @@ def test_solve_rejects(args, kwargs, field):
         assert "supported" in str(info.value)
     if field in ("solver", "method"):
         assert "osqp" in str(info.value) or "socp" in str(info.value)
+
+
+@pytest.mark.parametrize("method", ["lp", "qp"])
+def test_max_iter_none_is_accepted_only_where_documented(method):
+    if method == "lp":
+        assert solve(pair(), W, "lp", max_iter=None).success
+    else:
+        with pytest.raises(ValueError, match="^max_iter"):
+            solve(pair(), W, "qp", max_iter=None)
 
 
 def test_solve_rejects_non_grasp():
@@ -98,6 +125,37 @@ def test_wrench_outside_range_of_G_is_infeasible():
     assert sol.status == "infeasible" and "range of G" in sol.message
 
 
+@pytest.mark.parametrize("eps", [1e-9, 1e-7, 9e-7, 5e-6])
+def test_tiny_unreachable_part_is_projected_for_every_method(eps):
+    """Rank-5 G (two point contacts), a moment about their axis below the tolerance: every
+    method solves the projected wrench (the same optimum, mg/μ), the residual is reported
+    against the wrench as given (= the unreachable part, by Pythagoras)."""
+    grasp = pair(mu=0.5)
+    wrench = np.array([0, 0, 9.81, 0, eps, 0])
+    got = []
+
+    @register_method("test-spy", models={"pcwf"}, objectives=("min_normal",))
+    def spy(problem):
+        got.append(np.array(problem.wrench))
+        return BackendResult(np.zeros(grasp.m), "error", "spy")
+
+    try:
+        solve(grasp, wrench, "test-spy")
+    finally:
+        registry._REGISTRY.pop("test-spy", None)
+    assert got[0] == pytest.approx([0, 0, 9.81, 0, 0, 0], abs=1e-14)  # the backend's wrench is in range(G)
+    assert grasp.unreachable(got[0]) <= 1e-15
+    seen = {}
+    for method in ("socp", "lp", "qp", "bhm"):
+        sol = solve(grasp, wrench, method)
+        assert sol.success, (method, sol.message)
+        assert sol.residual == pytest.approx(eps, rel=1e-3, abs=1e-9)
+        assert np.array_equal(sol.wrench, wrench)
+        seen[method] = sol.normal_forces.sum()
+    assert seen["socp"] == pytest.approx(9.81 / 0.5, rel=1e-6)
+    assert seen["lp"] == pytest.approx(9.81 / 0.5, rel=1e-6)
+
+
 @pytest.fixture
 def scratch_method():
     names = []
@@ -114,6 +172,56 @@ def test_backend_exception_is_reported(scratch_method):
     scratch_method.append("test-crash")
     sol = solve(pair(), W, "test-crash")
     assert sol.status == "error" and "factorisation exploded" in sol.message
+
+
+@pytest.mark.parametrize("returned", [None, (np.zeros(6), "optimal"), {"x": np.zeros(6)}, "optimal"])
+def test_backend_returning_something_else_is_an_error(scratch_method, returned):
+    @register_method("test-wrong-type", models={"pcwf"}, objectives=("min_normal",))
+    def wrong(problem):
+        return returned
+
+    scratch_method.append("test-wrong-type")
+    sol = solve(pair(), W, "test-wrong-type")
+    assert sol.status == "error" and not sol.success
+    assert "not a BackendResult" in sol.message and np.all(np.isnan(sol.x))
+
+
+def test_backend_with_unusable_fields_is_an_error(scratch_method):
+    @register_method("test-bad-fields", models={"pcwf"}, objectives=("min_normal",))
+    def bad(problem, *, what="iterations"):
+        result = BackendResult(np.zeros(problem.grasp.m), "optimal")
+        if what == "iterations":
+            result.iterations = "many"
+        elif what == "shape":
+            result.x = np.zeros(3)
+        else:
+            result.x = "nope"
+        return result
+
+    scratch_method.append("test-bad-fields")
+    for what in ("iterations", "shape", "x"):
+        sol = solve(pair(), W, "test-bad-fields", what=what)
+        assert sol.status == "error" and "backend" in sol.message, what
+
+
+def test_backend_cannot_mutate_the_cached_grasp_map(scratch_method):
+    """problem.G is the grasp's cached G: read-only, so an in-place write fails loudly (as an
+    "error" solution) and the grasp keeps its map."""
+
+    @register_method("test-mutator", models={"pcwf"}, objectives=("min_normal",))
+    def mutator(problem, *, target="G"):
+        array = {"G": problem.G, "wrench": problem.wrench}[target]
+        array[-1] *= 20.0
+        return BackendResult(np.zeros(problem.grasp.m), "optimal")
+
+    scratch_method.append("test-mutator")
+    grasp = pair()
+    before = grasp.grasp_map()
+    for target in ("G", "wrench"):
+        sol = solve(grasp, W, "test-mutator", target=target)
+        assert sol.status == "error" and "read-only" in sol.message
+    assert np.array_equal(grasp.grasp_map(), before)
+    assert solve(grasp, W).objective == pytest.approx(9.81 / 0.5, rel=1e-7)
 
 
 def test_a_lying_backend_is_rejected(scratch_method):

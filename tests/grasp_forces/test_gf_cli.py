@@ -101,6 +101,17 @@ def test_missing_file_and_bad_option(capsys, tmp_path):
     assert status == 2 and "KEY=VALUE" in err
 
 
+@pytest.mark.parametrize(
+    "method, option, field",
+    [("socp", "tol=-1", "tol"), ("socp", 'max_iter="abc"', "max_iter"), ("socp", "verbose=3", "verbose"),
+     ("lp", "max_iter=0", "max_iter"), ("qp", "tol=2", "tol")],
+)
+def test_bad_option_value_is_a_one_line_user_error(capsys, method, option, field):
+    status, out, err = run(capsys, EXAMPLES / "two_fingers_ball.json", "--method", method, "--option", option)
+    assert status == 2 and not out
+    assert err.count("\n") == 1 and f"{field}:" in err and "Traceback" not in err
+
+
 def test_console_entry_point_has_no_traceback(tmp_path):
     path = tmp_path / "bad.json"
     path.write_text('{"contacts": [{"position": [0, 0, 0]}], "wrench": [0, 0, 1, 0, 0, 0]}')

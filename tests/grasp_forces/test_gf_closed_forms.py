@@ -113,3 +113,29 @@ def test_f_max_limits_normal_forces():
     loose = Grasp([Contact([0, -R, 0], [0, 1, 0], mu=0.5, f_max=10.0), Contact([0, R, 0], [0, -1, 0], mu=0.5, f_max=10.0)])
     sol = solve(loose, w, "socp", "min_norm")
     assert sol.success and np.all(sol.normal_forces <= 10.0 + 1e-7)
+
+
+def test_outer_pyramid_outside_the_exact_cones_is_never_optimal():
+    """Tangents rotated 45°: the 4-facet outer pyramid's vertex reaches μ√2 vertically, so two
+    fingers with f_max = 8 N 'hold' 9.81 N (needs μ f_n √2 ≥ mg/2, f_n ≥ 6.94 N) while the exact
+    cones need f_n ≥ mg/(2μ) = 9.81 N > f_max: socp is infeasible. The outer LP's answer is
+    reported as an error, x and its lower-bound objective kept; without f_max the outer
+    objective is the closed form mg/(μ√2) ≤ the exact mg/μ."""
+    a = math.pi / 4
+    t1, t2 = [math.cos(a), 0, math.sin(a)], [math.cos(a), 0, -math.sin(a)]
+    w = [0, 0, MG, 0, 0, 0]
+    limited = Grasp([Contact([0, -R, 0], [0, 1, 0], tangent=t1, f_max=8.0), Contact([0, R, 0], [0, -1, 0], tangent=t2, f_max=8.0)])
+    assert solve(limited, w, "socp").status == "infeasible"
+    for method, options in (("lp", {"facets": 4}), ("qp", {"facets": 4, "solver": "daqp"})):
+        sol = solve(limited, w, method, approximation="outer", **options)
+        assert sol.status == "error" and not sol.success and not sol.exact_cone
+        assert sol.message.startswith("outer approximation")
+        assert sol.cone_margin < -1.0 and sol.residual < 1e-8
+        assert np.all(sol.normal_forces <= 8.0 + 1e-7)
+    free = Grasp([Contact([0, -R, 0], [0, 1, 0], tangent=t1), Contact([0, R, 0], [0, -1, 0], tangent=t2)])
+    outer = solve(free, w, "lp", facets=4, approximation="outer")
+    assert not outer.success and outer.objective == pytest.approx(MG / (0.5 * math.sqrt(2)), rel=1e-7)
+    assert outer.objective <= solve(free, w, "socp").objective
+    # aligned pyramid: the outer optimum lies in the exact cones, so it is the exact optimum
+    aligned = solve(antipodal(0.5), w, "lp", facets=4, approximation="outer")
+    assert aligned.success and not aligned.exact_cone and aligned.cone_margin >= -1e-9

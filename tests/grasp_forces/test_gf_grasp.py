@@ -229,3 +229,88 @@ def test_ferrari_canny_soft_finger_spin_edges_matter():
 def test_ferrari_canny_grows_with_friction():
     low, high = sphere_contacts(TETRA, mu=0.3).ferrari_canny(), sphere_contacts(TETRA, mu=0.8).ferrari_canny()
     assert 0 < low < high
+
+
+# --- cached data: read-only, shared cone rows, nested pyramids -------------------------
+def test_cached_arrays_are_read_only():
+    grasp = Grasp([Contact([0, -R, 0], [0, 1, 0], model="sf", torsional_mu=0.01), Contact([R, 0, 0], [-1, 0, 0], model="fp", f_max=5)])
+    grasp.cone_margin(np.zeros(grasp.m))
+    arrays = [grasp._grasp_map, *grasp._force_maps, grasp.offsets, grasp.normal_indices, *grasp._svd,
+              grasp._wrench_complement, grasp._cone_rows.vals, grasp._cone_rows.rows, grasp._cone_rows.b,
+              grasp._cone_margins.normal, grasp._cone_margins.f_max]
+    for array in arrays:
+        assert not array.flags.writeable
+        with pytest.raises(ValueError, match="read-only"):
+            array[...] = 0
+    G = grasp.grasp_map()  # the public accessor is a writable copy
+    G[:] = 0
+    assert np.abs(grasp.grasp_map()).max() > 0
+
+
+def test_cone_rows_match_soc_maps():
+    """The shared cone rows (used by socp, force closure and the BHM start) against a dense
+    build from the S_i of grasp_forces.cones, with and without the margin shift."""
+    from grasp_forces.cones import soc_map
+    from grasp_forces.conic import cone_rows
+
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        contacts = []
+        for model in rng.choice(["fp", "pcwf", "sf"], size=int(rng.integers(1, 6))):
+            contacts.append(Contact(rng.normal(size=3), rng.normal(size=3), mu=float(rng.uniform(0.2, 1)), model=str(model),
+                                    torsional_mu=float(rng.uniform(0.001, 0.01)) if model == "sf" else None,
+                                    f_max=float(rng.uniform(5, 50)) if rng.random() < 0.4 else None))
+        grasp = Grasp(contacts)
+        for shift, f_max in ((None, True), (grasp.m, False), (grasp.m, True)):
+            n = grasp.m + (shift is not None)
+            rows = cone_rows(grasp, n, shift, f_max)
+            nonneg, soc, b_nonneg, b_soc = [], [], [], []
+            for offset, c in zip(grasp.offsets, grasp.contacts):
+                k = offset + c.contact_model.normal_index
+                for sign, limit, present in ((-1.0, 0.0, c.model == "fp"), (1.0, c.f_max, f_max and c.f_max is not None)):
+                    if present:
+                        row = np.zeros(n)
+                        row[k] = sign
+                        if shift is not None:
+                            row[shift] = 1.0
+                        nonneg.append(row)
+                        b_nonneg.append(limit)
+            for offset, c in zip(grasp.offsets, grasp.contacts):
+                if c.model != "fp":
+                    block = np.zeros((len(soc_map(c)), n))
+                    block[:, offset : offset + c.dim] = -soc_map(c)
+                    if shift is not None:
+                        block[0, shift] = 1.0
+                    soc.append(block)
+                    b_soc += [0.0] * len(block)
+            assert rows.dense() == pytest.approx(np.vstack(nonneg + soc) if nonneg + soc else np.zeros((0, n)))
+            assert rows.b == pytest.approx(b_nonneg + b_soc)
+            assert rows.n_nonneg == len(nonneg)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_pyramid_directions_nest_under_doubling(dim):
+    """Every direction for N is one for 2N, odd N included (the documented property)."""
+    from grasp_forces.pyramid import directions
+
+    for N in range(3, 17):
+        coarse, fine = directions(dim, N), directions(dim, 2 * N)
+        assert np.allclose(np.linalg.norm(coarse, axis=1), 1.0)
+        assert all(np.linalg.norm(fine - d, axis=1).min() < 1e-12 for d in coarse), N
+
+
+@pytest.mark.parametrize("N", [3, 5, 7])
+def test_odd_sf_pyramids_bracket_the_cone_and_tighten(N):
+    """Odd N on soft fingers: inner ≥ exact ≥ outer, and doubling N tightens both."""
+    grasp = sphere_contacts(TETRA, "sf", torsional_mu=0.005)
+    w = np.array([1.0, -2.0, 9.81, 0.02, -0.01, 0.03])
+    exact = solve(grasp, w).objective
+    values = {}
+    for n in (N, 2 * N, 4 * N):
+        inner = solve(grasp, w, "lp", facets=n, approximation="inner")
+        outer = solve(grasp, w, "lp", facets=n, approximation="outer")
+        assert inner.success
+        values[n] = (inner.objective, outer.objective)
+        assert outer.objective <= exact + 1e-7 <= inner.objective + 2e-7
+    gaps = [hi - lo for hi, lo in values.values()]
+    assert all(later <= earlier + 1e-7 for earlier, later in zip(gaps, gaps[1:]))

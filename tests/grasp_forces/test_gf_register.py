@@ -1,5 +1,6 @@
 """Registering a method from outside the package, warm starts, and the docs' example."""
 
+import math
 import re
 from pathlib import Path
 
@@ -42,11 +43,56 @@ def test_method_registered_from_outside_is_listed_and_solves(docs_method):
         solve(GRASP, W, "lstsq-squeeze", squeez=1.0)
 
 
-def test_warm_start_is_used_and_harmless():
+def four_soft_fingers() -> Grasp:
+    """Four SF contacts 90° apart, 17° below the equator: OSQP needs ~1900 iterations cold."""
+    angles = 2 * math.pi * np.arange(4) / 4
+    return Grasp([Contact(0.05 * np.array([math.cos(a), math.sin(a), 0.3]), [-math.cos(a), -math.sin(a), -0.3],
+                          mu=0.5, model="sf", torsional_mu=0.005) for a in angles])
+
+
+def test_warm_start_speeds_up_osqp():
+    """Primal and dual warm start: the same problem again converges at OSQP's first check,
+    a 0.1 % change in the wrench in well under the cold count; the answer is unchanged
+    (against the active-set DAQP as an independent reference)."""
     assert available_methods()["qp"].warm_start
+    grasp, w = four_soft_fingers(), np.array([1, 2, 9.81, 0.01, 0.02, 0.03])
+    cold = solve(grasp, w, "qp")
+    assert cold.success and cold.iterations > 500 and "duals" in cold.info
+    again = solve(grasp, w, "qp", warm_start=cold)
+    assert again.success and again.info["warm_started"]
+    assert again.iterations <= 0.1 * cold.iterations
+    nudged = w * 1.001
+    cold_nudged, warm_nudged = solve(grasp, nudged, "qp"), solve(grasp, nudged, "qp", warm_start=cold)
+    assert warm_nudged.success and warm_nudged.iterations <= 0.75 * cold_nudged.iterations
+    reference = solve(grasp, nudged, "qp", solver="daqp")
+    assert warm_nudged.objective == pytest.approx(reference.objective, rel=1e-5)
+    assert again.objective == pytest.approx(cold.objective, rel=1e-7)
+
+
+def test_warm_start_is_harmless():
     cold = solve(GRASP, W, "qp")
     warm = solve(GRASP, W, "qp", warm_start=cold)
     assert warm.success and warm.objective == pytest.approx(cold.objective, rel=1e-7)
-    assert warm.iterations <= cold.iterations + 50
+    assert warm.iterations <= cold.iterations
     failed = solve(GRASP, [0, 0, 0, 0, 1, 0], "qp")
     assert solve(GRASP, W, "qp", warm_start=failed).success  # a failed tick is ignored
+    # duals of another method or a primal-only start: no dual warm start, still correct
+    other = solve(GRASP, W, "socp", "min_norm")
+    for start in (other, other.x):
+        sol = solve(GRASP, W, "qp", warm_start=start)
+        assert sol.success and not sol.info["warm_started"]
+    # another grasp's duals of another size are ignored
+    big = four_soft_fingers()
+    sol = solve(GRASP, W, "qp", warm_start=solve(big, [0, 0, 9.81, 0, 0, 0], "qp").x[:6])
+    assert sol.success
+
+
+def test_builtin_modules_all_import():
+    """No missing-module swallow: every built-in backend module exists and registers."""
+    import importlib
+
+    for module in registry._BUILTIN_MODULES:
+        importlib.import_module(module)
+    assert {"socp", "lp", "qp", "bhm", "sdp"} <= set(available_methods())
+    source = Path(registry.__file__).read_text()
+    assert "ModuleNotFoundError" not in source
