@@ -90,7 +90,7 @@ def table(records: list[dict]) -> str:
     fits = exponents(records)
     rows.append(["fit k^p", "", *[f"p = {fits[p]:.2f}" for p in PROJECTIONS], "", "", ""])
     return markdown_table(["k (SF)", "l = n²", "direct", "block inverse", "reduced", "direct/block", "direct/reduced",
-                           "max |ΔQ|"], rows)
+                           "max abs ΔQ"], rows)
 
 
 def write(records: list[dict], machine: dict, machine_text: str, out, json_path=None) -> list:

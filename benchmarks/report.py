@@ -17,6 +17,9 @@ import numpy as np
 PACKAGES = ("numpy", "scipy", "clarabel", "cvxpy", "ecos", "scs", "osqp", "qpsolvers", "daqp",
             "proxsuite", "highspy", "mujoco", "dm-control")
 
+#: Environment variables that set the BLAS thread count (1 is steadier on a shared machine).
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
 
 def machine() -> dict:
     """Platform, CPU, load and package versions: the context any timing needs."""
@@ -33,6 +36,7 @@ def machine() -> dict:
         "cpu_count": os.cpu_count(),
         "python": platform.python_version(),
         "load_average": [round(x, 2) for x in load],
+        "blas_threads": {k: v for k, v in os.environ.items() if k in BLAS_THREAD_VARIABLES},
         "packages": versions,
     }
 
@@ -51,8 +55,9 @@ def _cpu_model() -> str:
 def machine_line(info: dict) -> str:
     """One markdown line naming the machine of a run."""
     packages = ", ".join(f"{k} {v}" for k, v in info["packages"].items())
+    threads = ", ".join(f"{k}={v}" for k, v in info["blas_threads"].items()) or "default"
     return (f"{info['processor']}, {info['cpu_count']} CPUs, {info['platform']}, Python {info['python']}, "
-            f"load average {info['load_average'][0]} at the start; {packages}")
+            f"load average {info['load_average'][0]} at the start, BLAS threads {threads}; {packages}")
 
 
 def quartiles(values: Sequence[float]) -> tuple[float, float, float]:

@@ -87,7 +87,7 @@ def summary_table(result: Result) -> str:
             "yes" if all(accuracy_ok(r) for r in records) else "no",
         ])
     header = ["variant", *[f"exponent {m}" for m in models], *[f"speed vs socp/clarabel, {m}, k≤10" for m in models],
-              "worst success", "max residual/(1+‖w‖)", "max cone viol./(1+‖w‖)", "max |gap|", "median it.",
+              "worst success", "max residual/(1+‖w‖)", "max cone viol./(1+‖w‖)", "max abs gap", "median it.",
               "accuracy ok (gap ≤ 1e-4, SCS 1e-2)"]
     return markdown_table(header, rows)
 
