@@ -3,6 +3,10 @@
 Both paths solve the same problem (min Σ f_n, soft fingers spaced on a ball's equator
 with alternating latitudes, holding 1 kg) with Clarabel at the same tolerance, in one
 run, so the ratios compare like with like. ``python -m benchmarks.socp_paths``.
+
+``python -m benchmarks.socp_paths --hot`` measures the per-tick cost instead: the median
+wall time of one ``solve`` call on a cached grasp and with a fresh ``Grasp`` built each
+call (as a controller that rebuilds its contacts every tick does).
 """
 
 from __future__ import annotations
@@ -60,6 +64,34 @@ def run(ks=range(2, 11), repeats: int = 30) -> list[dict]:
     return records
 
 
+def _median_call_us(call, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times) * 1e6
+
+
+def hot_path(ks=(2, 4), repeats: int = 2000) -> list[dict]:
+    """Median µs of ``solve`` per call: cached grasp (both objectives) and fresh grasp."""
+    wrench = np.array([0, 0, 9.81, 0, 0, 0])
+    records = []
+    for k in ks:
+        grasp = ring_grasp(k)
+        solve(grasp, wrench)
+        solve(grasp, wrench, objective="min_norm")
+        records.append(
+            {
+                "k": k,
+                "cached_us": _median_call_us(lambda: solve(grasp, wrench), repeats),
+                "cached_min_norm_us": _median_call_us(lambda: solve(grasp, wrench, objective="min_norm"), repeats),
+                "fresh_us": _median_call_us(lambda: solve(ring_grasp(k), wrench), repeats),
+            }
+        )
+    return records
+
+
 def table(records: list[dict]) -> str:
     lines = ["| k | Clarabel direct (ms) | cvxpy → Clarabel (ms) | ratio |", "|---|---|---|---|"]
     lines += [f"| {r['k']} | {r['direct_ms']:.3f} | {r['cvxpy_ms']:.2f} | {r['ratio']:.0f}× |" for r in records]
@@ -69,5 +101,11 @@ def table(records: list[dict]) -> str:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument("--hot", action="store_true", help="per-call cost of solve (cached and fresh grasp)")
     args = parser.parse_args()
-    print(table(run(repeats=args.repeats)))
+    if args.hot:
+        for r in hot_path():
+            print(f"k={r['k']}: cached {r['cached_us']:.0f} µs, cached min_norm {r['cached_min_norm_us']:.0f} µs, "
+                  f"fresh grasp {r['fresh_us']:.0f} µs")
+    else:
+        print(table(run(repeats=args.repeats)))
