@@ -170,7 +170,8 @@ def run(args) -> int:
         files = ["summary.json"]
         if len(series["time"]):
             plots.write_csv(series, tmp / "timeseries.csv")
-            files += ["timeseries.csv"] + plots.write_plots(series, tmp, summary.get("quality_optimal"))
+            files += ["timeseries.csv"] + plots.write_plots(series, tmp, summary.get("quality_optimal"),
+                                                            **experiment.plot_options(scenario))
         if recorder is not None:
             recorder.write_gif(tmp / "video.gif")
             recorder.close()

@@ -51,6 +51,13 @@ def force_methods() -> tuple[str, ...]:
 #: ``bhm``), as issue 5 asks for the three-finger hand.
 DEFAULT_METHOD = "bhm"
 
+#: Options of a force method in the loop.  ``bhm``'s default stop, ‖D‖_F ≤ 1e-9 (absolute),
+#: is below what its Armijo line search can resolve on these grasps once the contacts
+#: are near antipodal: warm-started at the previous optimum it then ends in "step size
+#: underflow at ‖D‖_F ≈ 1e-9 … 1e-8" and the loop would abort (λ ≥ 0.3 in Section 5;
+#: docs/simulation.md).  1e-7 is far below the forces' sensing and tracking errors.
+METHOD_OPTIONS = {"bhm": {"tol": 1e-7}}
+
 
 @dataclass(frozen=True)
 class ExperimentConfig:
@@ -178,7 +185,8 @@ def build(config: ExperimentConfig) -> Scenario:
                else GraspMapQuality(obj, model=model, length=characteristic_length(obj)))
     coordinator = CoordinatedMotionGenerator(obj, tips, quality=quality, law=config.law, lam=config.lam,
                                              model=model, resolution=resolution)
-    forces = GraspForceGenerator(obj, tips, mu=mu, model=model, torsional_mu=torsional, method=config.method)
+    forces = GraspForceGenerator(obj, tips, mu=mu, model=model, torsional_mu=torsional, method=config.method,
+                                 **METHOD_OPTIONS.get(config.method, {}))
     pipeline = CoSAM2Pipeline(obj, tips, motion, coordinator, forces, ComplianceMotionController(gains), ik)
     return Scenario(hand=hand, pipeline=pipeline, config=config, target_pose=target, contact_model=model)
 
@@ -311,6 +319,16 @@ def summary(scenario: Scenario, log: RunLog, series: dict[str, np.ndarray]) -> d
         out["antipodal_error_initial_deg"] = float(series["antipodal_error_deg"][0])
         out["antipodal_error_final_deg"] = float(series["antipodal_error_deg"][-1])
     return out
+
+
+def plot_options(scenario: Scenario) -> dict:
+    """The scenario-dependent keywords of :func:`sim.plots.write_plots`: the fingertip
+    chart, the torsional friction length that scales the m_n axis, the quality's label."""
+    quality = scenario.pipeline.coordinator.quality
+    label = (f"σ_min of G, moment rows / {1000 * quality.length:g} mm" if isinstance(quality, GraspMapQuality)
+             else None)
+    return dict(fingertip=scenario.hand.fingers[0].tip_shape,
+                moment_length=scenario.hand.settings.torsional_friction, quality_label=label)
 
 
 def _plain(value):

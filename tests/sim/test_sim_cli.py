@@ -80,3 +80,11 @@ def test_a_failing_force_method_aborts_the_run_with_its_status(tmp_path, capsys,
     summary = json.loads((out / "summary.json").read_text())
     assert summary["aborted"] is True and summary["dropped"] is False
     assert summary["object_position_error_final_m"] is None
+
+
+def test_no_progress_bar_when_stderr_is_not_a_terminal(tmp_path, capsys):
+    # Logs and pipes (CI) get the summary table only, no carriage-return bar updates.
+    assert main(["demo", "--duration", "0.1", "--out", str(tmp_path / "demo")]) == 0
+    captured = capsys.readouterr()
+    assert "\r" not in captured.err and "tick" not in captured.err
+    assert "pass bar" in captured.out

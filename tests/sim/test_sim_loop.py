@@ -81,6 +81,14 @@ def test_larger_step_size_converges_faster(coordinated):
     assert not fast["dropped"] and fast["max_slip_m"] < 2e-3
 
 
+def test_default_force_method_keeps_solving_at_an_antipodal_grasp():
+    # λ = 10 /s makes the grasp antipodal within 0.1 s; bhm, warm-started at an optimum
+    # that barely changes, used to stop on "step size underflow" there (at 0.69 s).
+    _, _, series, summary = _run(ExperimentConfig(lam=10.0, duration=1.0, move_time=2.5))
+    assert not summary["aborted"] and not summary["dropped"] and summary["solver_failures"] == 0
+    assert summary["antipodal_error_final_deg"] < 1e-3
+
+
 def test_two_force_methods_give_the_same_behaviour(coordinated):
     # bhm (the paper's projected gradient flow, the default) and bhm-newton (damped Newton
     # on the same Φ = tr(P + P⁻¹) restricted to G x = w): the same optimum reached by
