@@ -2,12 +2,12 @@
 
 The scenarios are the simulation's own (:mod:`sim.experiment`): the Section 5 task
 (2 soft fingers on a ball) and the three-finger hand (3 point contacts with friction).
-Every module of the pipeline is timed in place — the Object Motion Generator
-(``target``), the Coordinated Motion Generator (``fingertip_twists``), the Grasping
-Force Generator (``forces``), the Compliance Motion Controller (``twists``) and the
-Inverse Kinematics (``joint_step``, ``jacobian``) — together with ``pipeline.step``
-itself, whose remainder is the pipeline's own work (contact coordinates from tactile
-data, bookkeeping).
+The pipeline times its own modules (``CoSAM2Pipeline(profile=True)``: per tick
+``ControlCommand.timings``, docs/motion.md) — the Object Motion Generator, the
+Coordinated Motion Generator, the Grasping Force Generator (with its solver call,
+``ForceResult.solve_time``), the Compliance Motion Controller and the Inverse
+Kinematics (joint steps and the Jacobians it supplies) — and the whole ``step``, whose
+remainder is the pipeline's own work (contact coordinates from tactile data, bookkeeping).
 
 * **physics**: the closed loop in MuJoCo; a tick is the wall time between consecutive
   ticks (sensing + ``step`` + the physics steps of one control period), sensing timed
@@ -23,81 +23,44 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from benchmarks.report import format_time, markdown_table, quartiles, write_csv, write_json
 
-#: (module attribute of the pipeline, its timed methods), in Figure 1's order.
+#: Table name of each pipeline module (``motion.pipeline.MODULES``), in Figure 1's order.
 MODULES = {
-    "object motion": ("object_motion", ("target",)),
-    "coordinated motion": ("coordinator", ("fingertip_twists",)),
-    "force generation": ("force_generator", ("forces",)),
-    "compliance": ("compliance", ("twists",)),
-    "inverse kinematics": ("ik", ("joint_step", "jacobian")),
+    "object motion": "object_motion",
+    "coordinated motion": "coordinator",
+    "force generation": "force_generator",
+    "compliance": "compliance",
+    "inverse kinematics": "ik",
 }
 #: The part of force generation spent in ``grasp_forces.solve``.
 SOLVE = "  of which solve"
-#: Every part a tick is split into, in table order.
 #: Scenario per number of fingers.
 SCENARIOS = {2: "section-5", 3: "three-finger"}
 
 
-@dataclass
-class TickTimer:
-    """Seconds spent per part in the current tick; ``ticks`` holds one dict per finished tick."""
-
-    current: dict[str, float] = field(default_factory=dict)
-    ticks: list[dict[str, float]] = field(default_factory=list)
-
-    def wrap(self, part: str, func: Callable) -> Callable:
-        """``func`` adding its wall time to ``part`` of the current tick."""
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return func(*args, **kwargs)
-            finally:
-                self.current[part] = self.current.get(part, 0.0) + time.perf_counter() - start
-        return timed
+def parts_of(command) -> dict[str, float]:
+    """The per-part seconds of one profiled tick, from its ``ControlCommand``."""
+    timings = command.timings
+    out = {part: timings.modules[name] for part, name in MODULES.items()}
+    if command.forces.solve_time is not None:
+        out[SOLVE] = command.forces.solve_time
+    out["step"] = timings.step
+    return out
 
 
-def instrument(pipeline, timer: TickTimer, record: list | None = None) -> None:
-    """Time every module of ``pipeline`` and its ``step`` (a tick: module times reset at its start).
-
-    ``record``, when given, collects the sensed states the pipeline is stepped with.
-    """
-    for part, (attribute, methods) in MODULES.items():
-        module = getattr(pipeline, attribute)
-        for name in methods:
-            setattr(module, name, timer.wrap(part, getattr(module, name)))
-    step = pipeline.step
-
-    def timed_step(sensed, dt):
-        if record is not None:
-            record.append(sensed)
-        timer.current = {}
+def _accumulating(func: Callable, spent: list) -> Callable:
+    """``func`` adding its wall time to ``spent[0]`` (the simulator's sensing, outside the pipeline)."""
+    def timed(*args, **kwargs):
         start = time.perf_counter()
-        command = step(sensed, dt)
-        timer.current["step"] = time.perf_counter() - start
-        timer.ticks.append(timer.current)
-        return command
-
-    pipeline.step = timed_step
-
-
-@contextmanager
-def solver_timed(timer: TickTimer):
-    """Also time ``grasp_forces.solve`` inside the force generator (the rest of it is building the Grasp)."""
-    import motion.forces
-
-    original = motion.forces.solve
-    motion.forces.solve = timer.wrap(SOLVE, original)
-    try:
-        yield
-    finally:
-        motion.forces.solve = original
+        try:
+            return func(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - start
+    return timed
 
 
 def _config(fingers: int, method: str, duration: float):
@@ -113,36 +76,53 @@ def with_physics(fingers: int, method: str, duration: float) -> tuple[list[dict]
     from sim.experiment import build, make_loop
 
     scenario = build(_config(fingers, method, duration))
+    scenario.pipeline.profile = True
     loop = make_loop(scenario)
-    timer, sensed = TickTimer(), []
-    instrument(scenario.pipeline, timer, sensed)
-    for name in ("sensed_reading", "to_sensed_state"):
-        setattr(loop.sensors, name, timer.wrap("sensing", getattr(loop.sensors, name)))
+    sensors = loop.sensors
+    spent, sensed = [0.0], []
+    sensors.sensed_reading = _accumulating(sensors.sensed_reading, spent)
+    to_sensed_state = _accumulating(sensors.to_sensed_state, spent)
+
+    def recording(*args, **kwargs):
+        sensed.append(to_sensed_state(*args, **kwargs))
+        return sensed[-1]
+
+    sensors.to_sensed_state = recording
     stamps: list[float] = []
-    with solver_timed(timer):
-        log = loop.run(duration, on_tick=lambda _: stamps.append(time.perf_counter()))
-    ticks = timer.ticks[: len(stamps)]
-    for tick, (a, b) in zip(ticks[1:], zip(stamps, stamps[1:])):
+    sensing: list[float] = []
+    states: list = []
+
+    def on_tick(_):
+        # Called after every task tick: its sensing (since the previous tick) and its sensed state.
+        stamps.append(time.perf_counter())
+        sensing.append(spent[0])
+        spent[0] = 0.0
+        states.append(sensed[-1])
+
+    log = loop.run(duration, on_tick=on_tick)
+    ticks = [parts_of(record.command) for record in log.ticks[: len(stamps)]]
+    for tick, seconds, (a, b) in zip(ticks[1:], sensing[1:], zip(stamps, stamps[1:])):
+        tick["sensing"] = seconds
         tick["tick"] = b - a
     facts = {"ticks": len(log.ticks), "dropped": log.dropped, "drop_reason": log.drop_reason,
              "control_dt_s": log.control_dt, "physics_timestep_s": log.timestep, "substeps": loop.substeps}
-    return ticks[1:], sensed[: len(stamps)], facts
+    return ticks[1:], states, facts
 
 
 def without_physics(fingers: int, method: str, duration: float, states: list) -> list[dict]:
-    """Per-tick parts of a fresh pipeline stepped through the recorded ``states``."""
+    """Per-tick parts of a fresh (profiling) pipeline stepped through the recorded ``states``."""
     from sim.experiment import build
 
     scenario = build(_config(fingers, method, duration))
-    timer = TickTimer()
-    instrument(scenario.pipeline, timer)
+    pipeline = scenario.pipeline
+    pipeline.profile = True
     dt = 1.0 / scenario.config.control_rate_hz
-    with solver_timed(timer):
-        for sensed in states:
-            scenario.pipeline.step(sensed, dt)
-    for tick in timer.ticks:
+    ticks = []
+    for sensed in states:
+        tick = parts_of(pipeline.step(sensed, dt))
         tick["tick"] = tick["step"]
-    return timer.ticks[1:]  # the first tick fills the caches
+        ticks.append(tick)
+    return ticks[1:]  # the first tick fills the caches
 
 
 def _parts() -> list[str]:

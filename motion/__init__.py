@@ -14,7 +14,7 @@ from motion.pipeline import (CoSAM2Pipeline, ComplianceController, ForceGenerato
                              MotionCoordinator, ObjectMotion, sensed_contacts)
 from motion.surfaces import Cylinder, Ellipsoid, Plane, Sphere, Surface
 from motion.types import (ContactCoordinates, ControlCommand, CoordinatedMotion, FingerCommand,
-                          FingerSensing, ForceResult, ObjectTarget, SensedState)
+                          FingerSensing, ForceResult, ObjectTarget, SensedState, StepTimings)
 
 __all__ = [
     "ComplianceMotionController", "CoordinatedMotionGenerator", "DLSInverseKinematics",
@@ -22,5 +22,5 @@ __all__ = [
     "CoSAM2Pipeline", "ComplianceController", "ContactCoordinates", "ControlCommand",
     "CoordinatedMotion", "Cylinder", "Ellipsoid", "FingerCommand", "FingerSensing",
     "ForceGenerator", "ForceResult", "InverseKinematics", "MotionCoordinator", "ObjectMotion",
-    "ObjectTarget", "Plane", "SensedState", "Sphere", "Surface", "sensed_contacts",
+    "ObjectTarget", "Plane", "SensedState", "Sphere", "StepTimings", "Surface", "sensed_contacts",
 ]

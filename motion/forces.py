@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Sequence
 
 import numpy as np
@@ -48,15 +49,16 @@ class GraspForceGenerator:
         self.previous = None
 
     def forces(self, contacts, wrench) -> ForceResult:
-        # One Grasp per tick (its Contacts validate their input once, at grasp_forces' boundary);
-        # ``solve`` is looked up at call time so that a benchmark may wrap motion.forces.solve.
+        # One Grasp per tick (its Contacts validate their input once, at grasp_forces' boundary).
         grasp = Grasp(solver_contacts(self.object_surface, contacts, self.mu, self.model, self.torsional_mu))
         warm = self.previous if self.previous is not None and self.previous.success else None
+        start = time.perf_counter()
         sol = solve(grasp, np.asarray(wrench, dtype=float), method=self.method, objective=self.objective,
                     warm_start=warm, **self.options)
+        solve_time = time.perf_counter() - start
         self.previous = sol
         xs = sol.contact_forces
         wrenches = [fingertip_wrench(f, eta, x, self.model) if sol.success else np.full(6, np.nan)
                     for f, eta, x in zip(self.fingertip_surfaces, contacts, xs)]
         return ForceResult(contact_forces=xs, fingertip_wrenches=wrenches, success=bool(sol.success),
-                           status=str(sol.status), message=str(sol.message))
+                           status=str(sol.status), message=str(sol.message), solve_time=solve_time)

@@ -8,6 +8,7 @@ Generator).  Data types: motion.types; conventions: docs/conventions.md, docs/mo
 
 from __future__ import annotations
 
+import time
 from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
@@ -16,7 +17,11 @@ from motion.contact_kinematics import contact_from_tactile
 from motion.rigid import inverse
 from motion.surfaces import Surface
 from motion.types import (ContactCoordinates, ControlCommand, CoordinatedMotion, FingerCommand,
-                          FingerSensing, ForceResult, ObjectTarget, SensedState)
+                          FingerSensing, ForceResult, ObjectTarget, SensedState, StepTimings)
+
+#: The pipeline's modules (its attributes), in Figure 1's order: the keys of
+#: ``StepTimings.modules`` when the pipeline profiles.
+MODULES = ("object_motion", "coordinator", "force_generator", "compliance", "ik")
 
 
 @runtime_checkable
@@ -92,12 +97,15 @@ class CoSAM2Pipeline:
     force_generator : ForceGenerator.
     compliance : ComplianceController.
     ik : InverseKinematics.
+    profile : when True (or later ``pipeline.profile = True``), every ``step`` times its
+        modules and returns them as ``ControlCommand.timings`` (``StepTimings``); off, a
+        step reads no clock and ``timings`` is None.
     """
 
     def __init__(self, object_surface: Surface, fingertip_surfaces: Sequence[Surface],
                  object_motion: ObjectMotion, coordinator: MotionCoordinator,
                  force_generator: ForceGenerator, compliance: ComplianceController,
-                 ik: InverseKinematics):
+                 ik: InverseKinematics, profile: bool = False):
         for name, module, proto in (("object_motion", object_motion, ObjectMotion),
                                     ("coordinator", coordinator, MotionCoordinator),
                                     ("force_generator", force_generator, ForceGenerator),
@@ -116,12 +124,18 @@ class CoSAM2Pipeline:
         self.force_generator = force_generator
         self.compliance = compliance
         self.ik = ik
+        self.profile = bool(profile)
 
     def _jacobian(self, i: int, f: FingerSensing) -> np.ndarray:
         return f.jacobian if f.jacobian is not None else self.ik.jacobian(i, f.theta)
 
     def step(self, sensed: SensedState, dt: float) -> ControlCommand:
-        """One control tick: sensed state → joint commands and diagnostics."""
+        """One control tick: sensed state → joint commands and diagnostics (with
+        ``timings`` per module when ``self.profile``)."""
+        profile = self.profile
+        # Off, the "clock" is float(), which returns 0.0: no timer is read.
+        clock = time.perf_counter if profile else float
+        t_start = clock()
         if not isinstance(sensed, SensedState):
             raise ValueError("sensed must be a SensedState")
         if len(sensed.fingers) != len(self.fingertip_surfaces):
@@ -131,16 +145,30 @@ class CoSAM2Pipeline:
         if not np.isfinite(dt) or dt <= 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
         contacts = sensed_contacts(self.object_surface, self.fingertip_surfaces, sensed)
+        t0 = clock()
         target = self.object_motion.target(sensed.time, sensed.g_po)
+        t1 = clock()
         jacobians = [self._jacobian(i, f) for i, f in enumerate(sensed.fingers)]
+        t2 = clock()
         motion = self.coordinator.fingertip_twists(target.twist, contacts, jacobians)
+        t3 = clock()
         forces = self.force_generator.forces(contacts, target.wrench)
+        t4 = clock()
         # Without a force solution there is no F^d: skip the force correction of eq. (22).
         measured = [f.wrench for f in sensed.fingers] if forces.success else [None] * len(sensed.fingers)
         twists = self.compliance.twists(motion.fingertip_twists, forces.fingertip_wrenches, measured)
-        commands = []
+        t5 = clock()
+        commands, ik_time = [], t2 - t1
         for i, (f, J, V) in enumerate(zip(sensed.fingers, jacobians, twists)):
+            t = clock()
             theta_cmd, theta_dot = self.ik.joint_step(i, f.theta, V, J, dt)
+            ik_time += clock() - t
             commands.append(FingerCommand(theta=theta_cmd, theta_dot=theta_dot, twist=np.asarray(V)))
-        return ControlCommand(time=sensed.time, fingers=commands, object_target=target,
-                              contacts=contacts, motion=motion, forces=forces)
+        command = ControlCommand(time=sensed.time, fingers=commands, object_target=target,
+                                 contacts=contacts, motion=motion, forces=forces)
+        if profile:
+            command.timings = StepTimings(
+                modules={"object_motion": t1 - t0, "coordinator": t3 - t2, "force_generator": t4 - t3,
+                         "compliance": t5 - t4, "ik": ik_time},
+                step=clock() - t_start)
+        return command

@@ -141,6 +141,9 @@ class ForceResult:
     success: bool
     status: str
     message: str = ""
+    #: Wall time (s) of the solver call inside the generator, when it reports one
+    #: (``GraspForceGenerator``: ``grasp_forces.solve``); None otherwise.
+    solve_time: float | None = None
 
 
 @dataclass
@@ -153,6 +156,25 @@ class FingerCommand:
     twist: np.ndarray
 
 
+@dataclass(frozen=True)
+class StepTimings:
+    """Wall times (s, ``time.perf_counter``) of one ``CoSAM2Pipeline.step`` with profiling on.
+
+    modules: seconds spent in each module of the pipeline, keyed by the pipeline's
+             attribute names in Figure 1's order (``motion.pipeline.MODULES``); "ik"
+             includes the finger Jacobians it supplies.
+    step:    the whole step, from its input checks to the returned command.
+    """
+
+    modules: dict[str, float]
+    step: float
+
+    @property
+    def rest(self) -> float:
+        """The pipeline's own share: ``step`` minus the modules (tactile → η, bookkeeping)."""
+        return self.step - sum(self.modules.values())
+
+
 @dataclass
 class ControlCommand:
     """Output of CoSAM2Pipeline.step: one FingerCommand per finger plus diagnostics.
@@ -161,6 +183,7 @@ class ControlCommand:
     contacts:           contact coordinates η_i used (sensed or converted).
     motion:             the CoordinatedMotion (V_pf^d, α̇_o, grasp quality f).
     forces:             the ForceResult (x_i, F_i^d, solver status).
+    timings:            StepTimings when the pipeline profiles (``profile=True``), else None.
     """
 
     time: float
@@ -169,6 +192,7 @@ class ControlCommand:
     contacts: list[ContactCoordinates]
     motion: CoordinatedMotion
     forces: ForceResult
+    timings: StepTimings | None = None
 
     @property
     def quality(self) -> float:

@@ -2,8 +2,8 @@
 
     /tmp/venv/bin/python tests/motion/bench_pipeline.py [--profile]
 
-Prints the median step time and the median time left after subtracting grasp_forces.solve
-(motion's own overhead).  Not collected by pytest (no timing asserts anywhere).
+Prints the median step time, the median time left after subtracting grasp_forces.solve
+(motion's own overhead) and the median per module (the pipeline's ``profile`` timings).  Not collected by pytest (no timing asserts anywhere).
 """
 
 import sys
@@ -11,13 +11,12 @@ import time
 
 import numpy as np
 
-import motion.forces
 from motion.compliance import ComplianceMotionController, section5_gain
 from motion.coordinated import CoordinatedMotionGenerator
 from motion.forces import GraspForceGenerator
 from motion.kinematics import DLSInverseKinematics, SerialChain, revolute_twist
 from motion.object_motion import ScrewMotion
-from motion.pipeline import CoSAM2Pipeline
+from motion.pipeline import MODULES, CoSAM2Pipeline
 from motion.surfaces import Plane, Sphere
 from motion.types import FingerSensing, SensedState
 
@@ -55,30 +54,16 @@ def setup(k, seed=5):
 
 
 def bench(k, n=400):
+    """(median step, median step without the solver call, median per module), in ms."""
     pipe, sensed = setup(k)
-    solve = motion.forces.solve
-    spent = []
-
-    def timed(*a, **kw):
-        t = time.perf_counter()
-        out = solve(*a, **kw)
-        spent.append(time.perf_counter() - t)
-        return out
-
-    motion.forces.solve = timed
-    try:
-        for _ in range(20):
-            pipe.step(sensed, 0.001)
-        steps = []
-        spent.clear()
-        for _ in range(n):
-            t = time.perf_counter()
-            pipe.step(sensed, 0.001)
-            steps.append(time.perf_counter() - t)
-    finally:
-        motion.forces.solve = solve
-    steps, spent = np.array(steps) * 1e3, np.array(spent) * 1e3
-    return float(np.median(steps)), float(np.median(steps - spent))
+    for _ in range(20):
+        pipe.step(sensed, 0.001)
+    pipe.profile = True
+    commands = [pipe.step(sensed, 0.001) for _ in range(n)]
+    steps = np.array([c.timings.step for c in commands]) * 1e3
+    spent = np.array([c.forces.solve_time for c in commands]) * 1e3
+    modules = {m: 1e3 * float(np.median([c.timings.modules[m] for c in commands])) for m in MODULES}
+    return float(np.median(steps)), float(np.median(steps - spent)), modules
 
 
 if __name__ == "__main__":
@@ -93,5 +78,6 @@ if __name__ == "__main__":
         pr.disable()
         pstats.Stats(pr).sort_stats("tottime").print_stats(25)
     for k in (2, 3):
-        total, own = bench(k)
-        print(f"{k} fingers: step median {total:.3f} ms, without grasp_forces.solve {own:.3f} ms")
+        total, own, modules = bench(k)
+        print(f"{k} fingers: step median {total:.3f} ms, without grasp_forces.solve {own:.3f} ms; "
+              + ", ".join(f"{m} {t:.3f}" for m, t in modules.items()))

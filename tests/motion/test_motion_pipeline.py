@@ -159,3 +159,35 @@ def test_bad_input_is_rejected_by_name():
     with pytest.raises(ValueError, match="coordinator"):
         CoSAM2Pipeline(Sphere(RHO), [Plane()], ScrewMotion(XI), object(), ConstantForces(),
                        ComplianceMotionController(np.zeros((6, 6))), DLSInverseKinematics(chains))
+
+
+def test_profiled_step_times_exactly_the_pipeline_modules():
+    pytest.importorskip("grasp_forces")
+    from motion.forces import GraspForceGenerator
+    from motion.pipeline import MODULES
+    from motion.types import StepTimings
+
+    rng = np.random.default_rng(5)
+    g_po, fingers, chains = hand_made_state(rng)
+    obj, tips = Sphere(RHO), [Plane(), Plane()]
+    pipe = build(chains, GraspForceGenerator(obj, tips, mu=0.8, model="sf", torsional_mu=0.005, method="socp"))
+    sensed = SensedState(0.0, g_po, [FingerSensing(np.zeros(6), g, contact_point=p, contact_normal=z,
+                                                   wrench=np.zeros(6)) for g, p, z in fingers])
+    off = pipe.step(sensed, 0.01)
+    assert off.timings is None                               # profiling is off by default
+    pipe.profile = True
+    on = pipe.step(sensed, 0.01)
+    t = on.timings
+    assert isinstance(t, StepTimings)
+    assert list(t.modules) == list(MODULES) == ["object_motion", "coordinator", "force_generator",
+                                                "compliance", "ik"]
+    assert all(getattr(pipe, name) is not None for name in MODULES)   # they are the pipeline's attributes
+    assert all(v >= 0.0 for v in t.modules.values()) and t.step > 0.0
+    assert sum(t.modules.values()) <= t.step and t.rest >= 0.0
+    # The force generator reports its solver call, a part of its own time.
+    assert 0.0 <= on.forces.solve_time <= t.modules["force_generator"]
+    # Profiling does not change what the (stateless) modules return.
+    for a, b in zip(off.motion.fingertip_twists, on.motion.fingertip_twists):
+        np.testing.assert_array_equal(a, b)
+    assert CoSAM2Pipeline(pipe.object_surface, pipe.fingertip_surfaces, pipe.object_motion, pipe.coordinator,
+                          pipe.force_generator, pipe.compliance, pipe.ik, profile=True).step(sensed, 0.01).timings
