@@ -20,10 +20,29 @@ def finite_array(value, name: str, shape: tuple[int, ...] | None = None) -> np.n
 
 
 def finite_vector(value, size: int, name: str) -> np.ndarray:
-    return finite_array(value, name, (size,))
+    """A float copy of a ``size``-vector, all finite (the hot path's check: one dot product)."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected numbers, got {value!r}") from None
+    if array.shape != (size,):
+        raise ValueError(f"{name}: expected shape {(size,)}, got {array.shape}")
+    # NaN or inf makes xᵀx non-finite; a finite xᵀx proves every entry finite. Only when it
+    # overflows (|x| ≳ 1e154) or an entry is not finite does the elementwise test run.
+    if not math.isfinite(array.dot(array)) and not np.isfinite(array).all():
+        raise ValueError(f"{name}: contains NaN or inf")
+    return array
+
+
+def norm(vector: np.ndarray) -> float:
+    """‖v‖₂ of a small 1-D float vector: √(vᵀv), or numpy's scaled norm when vᵀv overflows or is NaN."""
+    squared = vector.dot(vector)
+    return math.sqrt(squared) if math.isfinite(squared) else float(np.linalg.norm(vector))
 
 
 def positive_scalar(value, name: str) -> float:
+    if type(value) is float and 0.0 < value < math.inf:  # the common case, without conversions
+        return value
     try:
         number = float(value)
     except (TypeError, ValueError):

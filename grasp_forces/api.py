@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from grasp_forces._validate import finite_array, finite_vector
+from grasp_forces._validate import finite_array, finite_vector, norm
 from grasp_forces.grasp import Grasp
 from grasp_forces.problem import STATUSES, BackendResult, ForceProblem, Solution
 from grasp_forces.registry import MethodInfo, get_method
@@ -26,6 +26,8 @@ def objective_value(problem: ForceProblem, x: np.ndarray) -> float | None:
 
 
 def _check_problem(info: MethodInfo, grasp: Grasp, objective: str, options: dict) -> None:
+    if objective in info.objectives and grasp.models <= info.models and (not options or options.keys() <= info.option_defaults.keys()):
+        return  # the common case: three set tests
     if objective not in info.objectives:
         raise ValueError(
             f"objective: method {info.name!r} does not support {objective!r}; supported: {list(info.objectives)}"
@@ -65,7 +67,9 @@ def _warm_start(warm_start, m: int, method: str) -> tuple[np.ndarray | None, np.
         if not (warm_start.success and warm_start.x.shape == (m,)):
             return None, None
         duals = warm_start.info.get("duals") if warm_start.method == method else None
-        return warm_start.x.copy(), None if duals is None else np.array(duals, dtype=float)
+        x = warm_start.x.copy()
+        x.setflags(write=False)
+        return x, None if duals is None else np.array(duals, dtype=float)
     return finite_vector(warm_start, m, "warm_start"), None
 
 
@@ -164,7 +168,7 @@ def solve(
         raise ValueError(f"weights: only the 'min_norm' objective takes weights, not {objective!r}")
     user_wrench = finite_vector(wrench, 6, "wrench")
     user_wrench.setflags(write=False)
-    tol = CHECK_TOL * (1.0 + float(np.linalg.norm(user_wrench)))
+    tol = CHECK_TOL * (1.0 + norm(user_wrench))
     unreachable = grasp.unreachable(user_wrench)
     # Within tolerance, drop the unreachable part: every backend then gets consistent
     # equalities (a rank-deficient G x = w with a tiny inconsistency stalls some solvers).
@@ -195,7 +199,7 @@ def solve(
     except Exception as exc:  # a backend's own failure is reported, never swallowed silently
         result = BackendResult(np.full(grasp.m, np.nan), "error", f"{method} backend failed: {type(exc).__name__}: {exc}")
     x = result.x
-    residual = float(np.linalg.norm(problem.G @ x - user_wrench))
+    residual = norm(problem.G.dot(x) - user_wrench)
     margin = grasp.cone_margin(x)
     status, message = _verify(result, tol, residual, margin)
     value = objective_value(problem, x)

@@ -179,6 +179,17 @@ class Structure:
             for model in dict.fromkeys(self.models)
         }
         self._build_L(contacts)
+        self._kkt_layouts: dict = {}
+
+    def kkt_layout(self, rank: int) -> tuple[np.ndarray, np.ndarray]:
+        """(zero KKT matrix of size 4k + rank, flat positions of the Hessian blocks in it), cached per rank."""
+        found = self._kkt_layouts.get(rank)
+        if found is None:
+            size = U_DIM * self.k + rank
+            found = self._kkt_layouts[rank] = (np.zeros((size, size)), self.block_rows * size + self.block_cols)
+            for array in found:
+                array.setflags(write=False)
+        return found
 
     # --- x ↔ u ------------------------------------------------------------------------
     def u_from_x(self, x: np.ndarray) -> np.ndarray:

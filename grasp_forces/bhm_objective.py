@@ -12,7 +12,7 @@ Two evaluations of the same Φ on P = blockdiag(P_i(u_i), s_j) (:mod:`grasp_forc
   inverses, ∇_P Φ = W_p − P⁻¹W_iP⁻¹ (eq. 19) pulled back by the u-basis.
 
 Only the diagonal blocks of W_p and W_i enter Φ, because P is block diagonal. Both
-return Φ, ∇_uΦ (flat, 4k) and the per-contact Hessian blocks (flat, 16k, with 1 on the
+return Φ, ∇_uΦ (a flat list, 4k) and the per-contact Hessian blocks (a flat list, 16k, with 1 on the
 diagonal of padded coordinates so the KKT matrix stays regular); a 1 × 1 f_max block
 s = f_max − a/μ adds p_s s + w_s/s to the contact it limits.
 """
@@ -238,6 +238,9 @@ class MatrixObjective(_Objective):
         if hessian:
             H = H.reshape(-1)
             H[self.pad_diagonal] = 1.0
+        g = g.tolist()
+        if hessian:
+            H = H.tolist()
         self._add_slack_derivatives(state[3], g, H)
         return g, H
 

@@ -77,3 +77,41 @@ class ConeMargins:
         tangential = np.sqrt(((padded[self.tangential] * self.tangential_scale) ** 2).sum(axis=1))
         margin = (self.slope * f_n - tangential) / self.norm
         return np.minimum(margin, self.f_max - f_n)
+
+
+def margin_terms(contacts: Sequence[Contact], offsets) -> tuple:
+    """The data of :class:`ConeMargins` per contact as plain numbers, for :func:`min_cone_margin`:
+    (f_n index, t1, t2, spin index or −1 (t1 = t2 = −1 for FP), spin scale μ/μ_t, μ, √(1 + μ²), f_max)."""
+    terms = []
+    for offset, contact in zip(offsets.tolist(), contacts):
+        model, mu = contact.model, contact.mu
+        f_max = math.inf if contact.f_max is None else float(contact.f_max)
+        if model == "fp":
+            terms.append((offset, -1, -1, -1, 0.0, 1.0, 1.0, f_max))
+        elif model == "pcwf":
+            terms.append((offset + 2, offset, offset + 1, -1, 0.0, mu, math.sqrt(1.0 + mu * mu), f_max))
+        else:
+            terms.append((offset + 2, offset, offset + 1, offset + 3, mu / contact.torsional_mu, mu,
+                          math.sqrt(1.0 + mu * mu), f_max))
+    return tuple(terms)
+
+
+def min_cone_margin(terms, x: list) -> float:
+    """min over contacts of :class:`ConeMargins` (the same formulas) for a finite x given as a
+    list: scalar code, cheaper than the array version for the few contacts of a grasp."""
+    best = math.inf
+    sqrt = math.sqrt
+    for normal, t1, t2, spin, spin_scale, slope, norm, f_max in terms:
+        f_n = x[normal]
+        if t1 < 0:
+            margin = f_n
+        else:
+            a, b = x[t1], x[t2]
+            c = x[spin] * spin_scale if spin >= 0 else 0.0
+            margin = (slope * f_n - sqrt(a * a + b * b + c * c)) / norm
+        limit = f_max - f_n
+        if limit < margin:
+            margin = limit
+        if margin < best:
+            best = margin
+    return best

@@ -45,38 +45,6 @@ class ConicResult:
     iterations: int
 
 
-@dataclass
-class ConeBlocks:
-    """Rows of A x + s = b grouped by cone: zero, non-negative, then SOCs (dense blocks)."""
-
-    zero_A: list
-    zero_b: list
-    nonneg_A: list
-    nonneg_b: list
-    soc_A: list
-    soc_b: list
-
-    @classmethod
-    def empty(cls) -> "ConeBlocks":
-        return cls([], [], [], [], [], [])
-
-    def assemble(self, n: int):
-        """Stack the blocks into (A, b, cones) in Clarabel's order."""
-        blocks_A = self.zero_A + self.nonneg_A + self.soc_A
-        blocks_b = self.zero_b + self.nonneg_b + self.soc_b
-        A = sp.csc_matrix(np.vstack(blocks_A)) if blocks_A else sp.csc_matrix((0, n))
-        b = np.concatenate(blocks_b) if blocks_b else np.zeros(0)
-        cones = []
-        n_zero = sum(len(r) for r in self.zero_b)
-        n_nonneg = sum(len(r) for r in self.nonneg_b)
-        if n_zero:
-            cones.append(clarabel.ZeroConeT(n_zero))
-        if n_nonneg:
-            cones.append(clarabel.NonnegativeConeT(n_nonneg))
-        cones.extend(clarabel.SecondOrderConeT(len(r)) for r in self.soc_b)
-        return A, b, cones
-
-
 @dataclass(frozen=True, eq=False)
 class ConeRows:
     """A grasp's cones as rows A x + s = b, s ∈ R₊^{n_nonneg} × SOC(d₁) × … (COO triplets).

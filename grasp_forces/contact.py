@@ -8,11 +8,13 @@ applies to the object, written in the contact frame C_i whose z axis is that nor
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from grasp_forces._validate import finite_vector, positive_scalar
+from grasp_forces._validate import norm as vector_norm
 
 
 @dataclass(frozen=True)
@@ -77,22 +79,71 @@ def default_tangent(normal: np.ndarray) -> np.ndarray:
     The projection of e_x onto the tangent plane, or of e_y when the normal is within
     about 26° of ±e_x (so the projection never degenerates).
     """
-    axis = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) <= 0.9 else np.array([0.0, 1.0, 0.0])
-    t = axis - axis.dot(normal) * normal
-    return t / np.linalg.norm(t)
+    n0, n1, n2 = normal.tolist()
+    if abs(n0) <= 0.9:  # e_x − n_x n
+        t0, t1, t2 = 1.0 - n0 * n0, -n0 * n1, -n0 * n2
+    else:  # e_y − n_y n
+        t0, t1, t2 = -n1 * n0, 1.0 - n1 * n1, -n1 * n2
+    t = np.array([t0, t1, t2])
+    return t / math.sqrt(t.dot(t))
 
 
 def contact_frame(normal: np.ndarray, tangent: np.ndarray | None = None) -> np.ndarray:
-    """Rotation R_oc whose columns are the contact-frame axes (x, y, z = normal)."""
+    """Rotation R_oc whose columns are the contact-frame axes (x, y, z = normal); ``normal`` unit."""
     if tangent is None:
-        x = default_tangent(normal)
+        x0, x1, x2 = default_tangent(normal).tolist()
     else:
         x = tangent - tangent.dot(normal) * normal
-        norm = np.linalg.norm(x)
+        norm = vector_norm(x)
         if norm < 1e-9:
             raise ValueError("tangent: must not be parallel to the normal")
-        x = x / norm
-    return np.column_stack((x, cross(normal, x), normal))
+        x0, x1, x2 = (x / norm).tolist()
+    n0, n1, n2 = normal.tolist()
+    y0, y1, y2 = n1 * x2 - n2 * x1, n2 * x0 - n0 * x2, n0 * x1 - n1 * x0
+    return np.array([[x0, y0, n0], [x1, y1, n1], [x2, y2, n2]])
+
+
+def contact_frames(normals: np.ndarray, tangents: np.ndarray | None = None) -> np.ndarray:
+    """:func:`contact_frame` of k unit normals at once: (k, 3, 3), or ValueError naming the
+    first ``tangents[i]`` parallel to its normal."""
+    if tangents is None:
+        use_y = np.abs(normals[:, 0]) > 0.9
+        axes = np.zeros_like(normals)
+        axes[:, 0] = ~use_y
+        axes[:, 1] = use_y
+    else:
+        axes = tangents
+    x = axes - np.einsum("ij,ij->i", axes, normals)[:, None] * normals
+    norms = np.sqrt(np.einsum("ij,ij->i", x, x))
+    if tangents is not None and not (norms >= 1e-9).all():
+        i = int(np.flatnonzero(~(norms >= 1e-9))[0])
+        raise ValueError(f"tangents[{i}]: must not be parallel to the normal")
+    x /= norms[:, None]
+    frames = np.empty((len(normals), 3, 3))
+    frames[:, :, 0] = x
+    frames[:, :, 1] = np.cross(normals, x)
+    frames[:, :, 2] = normals
+    return frames
+
+
+def stacked_grasp_map(positions: np.ndarray, frames: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """G = [G_1 … G_k] of k contacts at once (MLS eq. 5.14): per contact the wrenches of the
+    unit forces along the frame axes and of the unit spin, (R_i e_j, p_i × R_i e_j) and
+    (0, R_i e_3), of which ``columns`` selects each model's coordinates (:attr:`Contact.grasp_map`)."""
+    k = len(positions)
+    axes = frames.transpose(0, 2, 1)  # axes[i, j] = R_i e_j
+    full = np.zeros((6, k, 4))
+    full[:3, :, :3] = axes.transpose(2, 0, 1)
+    hats = np.zeros((k, 3, 3))  # p̂_i, so that the moments are p̂_i R_i as in Contact.grasp_map
+    hats[:, (2, 0, 1), (1, 2, 0)] = positions
+    hats[:, (1, 2, 0), (2, 0, 1)] = -positions
+    full[3:, :, :3] = (hats @ frames).transpose(1, 0, 2)
+    full[3:, :, 3] = axes[:, 2].T
+    return full.reshape(6, 4 * k)[:, columns]
+
+
+#: Columns of the per-contact 4-column block of :func:`stacked_grasp_map` each model uses.
+MODEL_COLUMNS = {"fp": (2,), "pcwf": (0, 1, 2), "sf": (0, 1, 2, 3)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,7 +184,7 @@ class Contact:
             raise ValueError(f"model: unknown contact model {self.model!r}; choose from {sorted(MODELS)}")
         position = finite_vector(self.position, 3, "position")
         normal = finite_vector(self.normal, 3, "normal")
-        norm = np.linalg.norm(normal)
+        norm = vector_norm(normal)
         if norm < 1e-12:
             raise ValueError("normal: must be a non-zero vector")
         mu = positive_scalar(self.mu, "mu")
@@ -146,20 +197,26 @@ class Contact:
             torsional_mu = positive_scalar(torsional_mu, "torsional_mu")
         tangent = None if self.tangent is None else finite_vector(self.tangent, 3, "tangent")
         f_max = None if self.f_max is None else positive_scalar(self.f_max, "f_max")
-        normal = normal / norm
+        normal /= norm
         frame = contact_frame(normal, tangent)
-        for name, value in (
-            ("position", position),
-            ("normal", normal),
-            ("mu", mu),
-            ("torsional_mu", torsional_mu),
-            ("tangent", tangent),
-            ("f_max", f_max),
-            ("frame", frame),
-        ):
-            object.__setattr__(self, name, value)
-        for array in (position, normal, frame):
-            array.setflags(write=False)
+        self._set(position, normal, mu, torsional_mu, tangent, f_max, frame)
+
+    def _set(self, position, normal, mu, torsional_mu, tangent, f_max, frame) -> None:
+        fields = self.__dict__  # frozen: fill the instance dict directly (no __setattr__)
+        fields["position"], fields["normal"], fields["frame"] = position, normal, frame
+        fields["mu"], fields["torsional_mu"], fields["tangent"], fields["f_max"] = mu, torsional_mu, tangent, f_max
+        position.setflags(write=False)
+        normal.setflags(write=False)
+        frame.setflags(write=False)
+
+    @classmethod
+    def _validated(cls, position, normal, mu, model, torsional_mu, tangent, f_max, frame) -> "Contact":
+        """A contact from already validated values (:meth:`grasp_forces.Grasp.from_arrays`):
+        ``normal`` unit, ``frame`` = :func:`contact_frame` of it; no checks repeated."""
+        contact = object.__new__(cls)
+        contact.__dict__["model"] = model
+        contact._set(position, normal, mu, torsional_mu, tangent, f_max, frame)
+        return contact
 
     frame: np.ndarray = field(init=False, repr=False)
     """R_oc: columns are the contact-frame axes in the object frame."""

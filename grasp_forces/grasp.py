@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
+from scipy.linalg import lapack
 from scipy.spatial import ConvexHull, QhullError
 
-from grasp_forces._validate import positive_scalar
-from grasp_forces.cones import ConeMargins
+from grasp_forces._validate import finite_array, positive_scalar
+from grasp_forces.cones import ConeMargins, margin_terms, min_cone_margin
 from grasp_forces.conic import ConeRows, assemble, cone_rows, solve_conic
-from grasp_forces.contact import Contact
+from grasp_forces.contact import MODEL_COLUMNS, MODELS, Contact, contact_frames, stacked_grasp_map
 
 #: Relative rank tolerance: singular values ≤ RANK_RTOL · max(σ₀, 1) count as zero. The one
 #: rank rule of the package (range tests, force closure, metrics); max(σ₀, 1) keeps it
@@ -26,13 +27,69 @@ def numerical_rank(singular_values: np.ndarray) -> int:
     return int((s > RANK_RTOL * max(float(s[0]), 1.0)).sum()) if len(s) else 0
 
 
+#: Up to this many contacts :meth:`Grasp.cone_margin` runs as scalar code (faster than numpy there).
+SCALAR_MARGIN_MAX = 16
+
+#: :func:`full_rank_certified` accepts when its lower bound on σ_min/σ_max exceeds this: far
+#: above RANK_RTOL, so the rounding of the 6 × 6 Cholesky factorisation cannot matter.
+CERTIFY_RTOL = 1e-6
+
+
+def full_rank_certified(G: np.ndarray) -> bool:
+    """True when rank G = 6 is proven without an SVD: a Cholesky factor R of G Gᵀ gives
+    σ_min(G) = σ_min(R) ≥ 1/‖R⁻¹‖_F, and σ_max(G) ≤ ‖G‖_F; accepted when the ratio of
+    these bounds exceeds CERTIFY_RTOL (≫ RANK_RTOL, so :func:`numerical_rank` agrees).
+    False means "not proven" (rank-deficient or badly conditioned): use the SVD."""
+    if G.shape[1] < 6:
+        return False
+    gram = G @ G.T
+    factor, info = lapack.dpotrf(gram)
+    if info != 0:
+        return False
+    inverse, info = lapack.dtrtri(factor)
+    if info != 0:
+        return False
+    inverse_norm2 = float(np.einsum("ij,ij->", inverse, inverse))
+    sigma_max_bound = math.sqrt(float(np.trace(gram)))
+    return math.isfinite(inverse_norm2) and 1.0 > CERTIFY_RTOL * max(sigma_max_bound, 1.0) * math.sqrt(inverse_norm2)
+
+
 def _read_only(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array
 
 
+@lru_cache(maxsize=512)
+def _model_columns(models: tuple) -> np.ndarray:
+    """Columns of :func:`stacked_grasp_map`'s 4k-column block used by each contact's model."""
+    return _read_only(np.array([4 * i + c for i, model in enumerate(models) for c in MODEL_COLUMNS[model]], dtype=np.intp))
+
+
+def _per_contact(value, k: int, name: str) -> list:
+    """A scalar (or str) broadcast to k entries, or a length-k sequence as a list."""
+    if value is None or isinstance(value, (str, int, float, np.number)):
+        return [value] * k
+    values = list(value) if not isinstance(value, np.ndarray) else value.tolist()
+    if len(values) != k:
+        raise ValueError(f"{name}: expected a scalar or {k} values, got {len(values)}")
+    return values
+
+
+def _positive_per_contact(value, k: int, name: str, optional: bool) -> list:
+    values = _per_contact(value, k, name)
+    if optional and value is None:
+        return values
+    return [None if (optional and v is None) else positive_scalar(v, f"{name}[{i}]") for i, v in enumerate(values)]
+
+
 class Grasp:
-    """Contacts on one object, in order; x stacks their coordinates in that order."""
+    """Contacts on one object, in order; x stacks their coordinates in that order.
+
+    ``Grasp(contacts)`` takes :class:`Contact` objects; :meth:`from_arrays` builds the same
+    grasp from stacked positions and normals with vectorised checks (a controller that
+    rebuilds its grasp every tick). Everything derived from the contacts — G, its rank
+    and SVD, the cone rows and margins — is computed on first use and cached.
+    """
 
     def __init__(self, contacts: Sequence[Contact]):
         contacts = tuple(contacts)
@@ -41,9 +98,66 @@ class Grasp:
         for i, contact in enumerate(contacts):
             if not isinstance(contact, Contact):
                 raise ValueError(f"contacts[{i}]: expected a Contact, got {type(contact).__name__}")
+        self._setup(contacts)
+
+    def _setup(self, contacts: tuple) -> None:
         self.contacts = contacts
-        dims = [c.dim for c in contacts]
-        self.offsets = _read_only(np.concatenate(([0], np.cumsum(dims))).astype(int))
+        offsets = [0]
+        for c in contacts:
+            offsets.append(offsets[-1] + MODELS[c.model].dim)
+        self.offsets = _read_only(np.array(offsets))
+        self.m = offsets[-1]
+        """Number of contact coordinates (columns of G)."""
+
+    @classmethod
+    def from_arrays(
+        cls,
+        positions,
+        normals,
+        mu=0.5,
+        model="pcwf",
+        torsional_mu=None,
+        tangents=None,
+        f_max=None,
+    ) -> "Grasp":
+        """The grasp of k contacts given as arrays: the same as ``Grasp([Contact(positions[i],
+        normals[i], mu[i], model[i], torsional_mu[i], tangents[i], f_max[i]) ...])``, checked
+        and framed in a few vectorised operations.
+
+        ``positions``, ``normals`` (inward, normalised here): (k, 3); ``tangents``: None or
+        (k, 3); ``mu``, ``torsional_mu``, ``f_max``: a scalar for every contact or a length-k
+        sequence (``None`` entries: no μ_t / no limit); ``model``: a name or k names.
+        Bad input raises ValueError naming the field (and the contact, ``normals[2]``).
+        """
+        P = finite_array(positions, "positions")
+        if P.ndim != 2 or P.shape[1] != 3 or len(P) == 0:
+            raise ValueError(f"positions: expected shape (k, 3) with k ≥ 1, got {P.shape}")
+        k = len(P)
+        N = finite_array(normals, "normals", (k, 3))
+        lengths = np.sqrt(np.einsum("ij,ij->i", N, N))
+        if not (lengths >= 1e-12).all():
+            raise ValueError(f"normals[{int(np.flatnonzero(~(lengths >= 1e-12))[0])}]: must be a non-zero vector")
+        N /= lengths[:, None]
+        models = _per_contact(model, k, "model")
+        for i, name in enumerate(models):
+            if not isinstance(name, str) or name not in MODELS:
+                raise ValueError(f"model[{i}]: unknown contact model {name!r}; choose from {sorted(MODELS)}")
+        mus = _positive_per_contact(mu, k, "mu", optional=False)
+        mu_ts = _positive_per_contact(torsional_mu, k, "torsional_mu", optional=True)
+        for i, (name, mu_t) in enumerate(zip(models, mu_ts)):
+            if name == "sf" and mu_t is None:
+                raise ValueError(f"torsional_mu[{i}]: required for the soft-finger model 'sf'")
+        limits = _positive_per_contact(f_max, k, "f_max", optional=True)
+        T = None if tangents is None else finite_array(tangents, "tangents", (k, 3))
+        frames = contact_frames(N, T)
+        grasp = cls.__new__(cls)
+        rows_T = [None] * k if T is None else list(T)
+        grasp._setup(tuple(
+            Contact._validated(p, n, m, name, mu_t, t, limit, R)
+            for p, n, m, name, mu_t, t, limit, R in zip(P, N, mus, models, mu_ts, rows_T, limits, frames)
+        ))
+        grasp.__dict__["_stacked"] = (_read_only(P), _read_only(frames))
+        return grasp
 
     def __len__(self) -> int:
         return len(self.contacts)
@@ -51,11 +165,6 @@ class Grasp:
     def __repr__(self) -> str:
         models = ", ".join(c.model for c in self.contacts)
         return f"Grasp({len(self)} contacts: {models})"
-
-    @property
-    def m(self) -> int:
-        """Number of contact coordinates (columns of G)."""
-        return int(self.offsets[-1])
 
     @cached_property
     def models(self) -> frozenset[str]:
@@ -78,10 +187,16 @@ class Grasp:
         return self._grasp_map.copy()
 
     @cached_property
+    def _stacked(self) -> tuple[np.ndarray, np.ndarray]:
+        """(positions (k, 3), frames (k, 3, 3)) of the contacts."""
+        return np.array([c.position for c in self.contacts]), np.array([c.frame for c in self.contacts])
+
+    @cached_property
     def _grasp_map(self) -> np.ndarray:
         """G itself, cached and read-only: backends get it as ``ForceProblem.G`` and must
         not write into it (copy first, as :meth:`grasp_map` does)."""
-        return _read_only(np.hstack([c.grasp_map() for c in self.contacts]))
+        models = tuple(c.model for c in self.contacts)
+        return _read_only(stacked_grasp_map(*self._stacked, _model_columns(models)))
 
     @cached_property
     def _svd(self) -> tuple[np.ndarray, np.ndarray]:
@@ -89,25 +204,34 @@ class Grasp:
         U, s, _ = np.linalg.svd(self._grasp_map)
         return _read_only(U), _read_only(s)
 
-    @property
+    @cached_property
     def rank(self) -> int:
-        """Numerical rank of G (:func:`numerical_rank`)."""
+        """Numerical rank of G (:func:`numerical_rank`); full rank is certified without an SVD
+        when :func:`full_rank_certified` can."""
+        if full_rank_certified(self._grasp_map):
+            return 6
         return numerical_rank(self._svd[1])
 
     @cached_property
     def _wrench_complement(self) -> np.ndarray:
         """Orthonormal basis (rows) of range(G)^⊥: the wrenches no contact forces can apply."""
+        if self.rank == 6:
+            return _read_only(np.zeros((0, 6)))
         return _read_only(self._svd[0][:, self.rank :].T.copy())
 
     def unreachable(self, wrench: np.ndarray) -> float:
         """‖(I − G G⁺) w‖: the part of ``wrench`` outside range(G) (0 for a rank-6 G)."""
+        if self.rank == 6:
+            return 0.0
         N = self._wrench_complement
-        return float(np.linalg.norm(N @ wrench)) if len(N) else 0.0
+        return float(np.linalg.norm(N @ wrench))
 
     def project_to_range(self, wrench: np.ndarray) -> np.ndarray:
         """G G⁺ w: the wrench with its part outside range(G) removed (w itself at rank 6)."""
+        if self.rank == 6:
+            return wrench
         N = self._wrench_complement
-        return wrench - N.T @ (N @ wrench) if len(N) else wrench
+        return wrench - N.T @ (N @ wrench)
 
     # --- forces --------------------------------------------------------------------
     @cached_property
@@ -137,12 +261,27 @@ class Grasp:
     def _cone_margins(self) -> ConeMargins:
         return ConeMargins(self.contacts, self.offsets)
 
+    @cached_property
+    def _margin_terms(self) -> tuple:
+        return margin_terms(self.contacts, self.offsets)
+
     def cone_margins(self, x: np.ndarray) -> np.ndarray:
         """Per-contact signed distance of x inside its cone (:class:`grasp_forces.cones.ConeMargins`)."""
         return self._cone_margins(np.asarray(x, dtype=float))
 
     def cone_margin(self, x: np.ndarray) -> float:
-        """Smallest per-contact cone margin (negative when some contact is outside its cone)."""
+        """Smallest per-contact cone margin (negative when some contact is outside its cone).
+
+        NaN when x is not finite. For up to :data:`SCALAR_MARGIN_MAX` contacts it runs as
+        scalar code (:func:`grasp_forces.cones.min_cone_margin`), the same numbers as
+        ``cone_margins(x).min()`` without a dozen small array operations."""
+        x = np.asarray(x, dtype=float)
+        if len(self.contacts) <= SCALAR_MARGIN_MAX and x.shape == (self.m,):
+            squared = x.dot(x)
+            if math.isfinite(squared):
+                return min_cone_margin(self._margin_terms, x.tolist())
+            if squared != squared:  # NaN: no margin
+                return math.nan
         return float(self.cone_margins(x).min())
 
     # --- force closure -------------------------------------------------------------

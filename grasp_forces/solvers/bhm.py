@@ -20,17 +20,16 @@ vector operations and one small LAPACK solve.
 from __future__ import annotations
 
 import math
-import operator
 import weakref
+from functools import cached_property
 
 import numpy as np
 from scipy.linalg import lapack
 
-from grasp_forces._validate import positive_scalar
+from grasp_forces._validate import norm, positive_scalar
 from grasp_forces.bhm import U_DIM, block_projection, direct_projection, reduced_projection, structure
 from grasp_forces.bhm_objective import Weights, interior, objective, p_gradient
-from grasp_forces.cones import soc_map
-from grasp_forces.conic import ConeBlocks, solve_conic
+from grasp_forces.conic import assemble, cone_rows, solve_conic
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.registry import register_method
 
@@ -42,41 +41,58 @@ STEP_RULES = ("bb", "doubling")
 ARMIJO = 1e-4
 MIN_STEP = 1e-14
 
-#: Singular values of G below this fraction of the largest count as zero (two PCWF
-#: contacts give rank G = 5, notes §4): the dependent rows are dropped.
-RANK_TOL = 1e-10
-
-
 class GraspData:
-    """Per-grasp data: the structure, G in u-coordinates with dependent rows dropped, and its pseudo-inverse."""
+    """Per-grasp data: the structure, G in u-coordinates with dependent rows dropped, and the KKT layout.
+
+    The rank is the grasp's own (:attr:`grasp_forces.Grasp.rank`, the package's one rank
+    rule). At rank 6 nothing is rotated (no SVD); below it, the rows are reduced to the r
+    independent combinations U_rᵀ G from an SVD. The pseudo-inverse, needed only for the
+    feasible start, is computed on first use.
+    """
 
     def __init__(self, grasp):
         self.struct = struct = structure(grasp.contacts)
-        self.f_max = np.array([grasp.contacts[i].f_max for i in struct.slack_contacts], dtype=float)
-        self.f_max_list = self.f_max.tolist()
+        self.f_max_list = [grasp.contacts[i].f_max for i in struct.slack_list]
+        self.f_max = np.array(self.f_max_list, dtype=float)
         G = grasp._grasp_map
         G_u = struct.u_columns(G)
-        U, singular, Vt = np.linalg.svd(G_u)
-        self.rank = r = int((singular > RANK_TOL * singular[0]).sum())
-        self.U_r = U[:, :r].T.copy()
-        self.G_x = self.U_r @ G
-        self.G_u = self.U_r @ G_u
-        self.pinv = Vt[:r].T / singular[:r]
+        self.rank = r = grasp.rank
+        if r == 6:
+            self.U_r = None  # no rotation: w_r = w
+            self.G_x, self.G_u = G, G_u
+        else:
+            U = np.linalg.svd(G_u)[0]
+            self.U_r = U[:, :r].T.copy()
+            self.G_x = self.U_r @ G
+            self.G_u = self.U_r @ G_u
+        self.kkt, self.h_index = struct.kkt_layout(r)
+        self.kkt = self.kkt.copy()
         size = U_DIM * struct.k
-        self.kkt = np.zeros((size + r, size + r))
         self.kkt[:size, size:] = self.G_u.T
         self.kkt[size:, :size] = self.G_u
-        self.h_index = struct.block_rows * (size + r) + struct.block_cols
+        self.default_objective = None
+
+    @cached_property
+    def pinv(self) -> np.ndarray:
+        """G_u⁺ (of the reduced rows): the least-norm corrections of the feasible start."""
+        return np.linalg.pinv(self.G_u)
 
     def objective(self, W_p, W_i):
         """The evaluation of Φ: cached per structure and f_max for the default weights."""
         if W_p is None and W_i is None:
-            key = (self.struct.key, tuple(self.f_max_list))
-            found = _DEFAULT_OBJECTIVES.get(key)
+            found = self.default_objective
             if found is None:
-                found = _DEFAULT_OBJECTIVES[key] = objective(self.struct, Weights(self.struct), self.f_max)
+                key = (self.struct.key, tuple(self.f_max_list))
+                found = _DEFAULT_OBJECTIVES.get(key)
+                if found is None:
+                    found = _DEFAULT_OBJECTIVES[key] = objective(self.struct, Weights(self.struct), self.f_max)
+                self.default_objective = found
             return found
         return objective(self.struct, Weights(self.struct, W_p, W_i), self.f_max)
+
+    def reduce(self, wrench: np.ndarray) -> np.ndarray:
+        """w_r = U_rᵀ w, the wrench in the independent rows (w itself at rank 6)."""
+        return wrench if self.U_r is None else self.U_r @ wrench
 
     def off_range(self, wrench: np.ndarray, w_r: np.ndarray) -> float:
         """Distance of w from range G (0 at full rank)."""
@@ -129,41 +145,19 @@ def _squeeze_start(data: GraspData, obj, w_r: np.ndarray):
 def _margin_start(problem: ForceProblem, data: GraspData, w_r: np.ndarray):
     """(x, t): max t s.t. G x = w with every block of P(x) ⪰ t I (t ≤ 1 + ‖w‖), an SOCP.
 
-    λ_min(P_i) = μ f_n − ‖(f_t, μ m_n/μ_t)‖ (f_n for FP), so the SOC rows
-    (μ f_n − t, f_t, μ m_n/μ_t) and f_n − t ≥ 0, f_max − f_n − t ≥ 0 say P(x) ⪰ t I.
+    λ_min(P_i) = μ f_n − ‖(f_t, μ m_n/μ_t)‖ (f_n for FP), so the grasp's cone rows shifted
+    by t (:func:`grasp_forces.conic.cone_rows` with ``shift``: the SOC rows
+    (μ f_n − t, f_t, μ m_n/μ_t), f_n − t ≥ 0 and f_max − f_n − t ≥ 0) say P(x) ⪰ t I.
     """
     grasp = problem.grasp
     m = grasp.m
     size = m + 1
-    blocks = ConeBlocks.empty()
-    blocks.zero_A.append(np.hstack((data.G_x, np.zeros((data.rank, 1)))))
-    blocks.zero_b.append(w_r)
     cap = np.zeros((1, size))
     cap[0, -1] = 1.0
-    blocks.nonneg_A.append(cap)
-    blocks.nonneg_b.append(np.array([1.0 + float(np.linalg.norm(problem.wrench))]))
-    for offset, contact in zip(grasp.offsets, grasp.contacts):
-        n_idx = offset + contact.contact_model.normal_index
-        if contact.model == "fp":
-            row = np.zeros((1, size))
-            row[0, n_idx] = -1.0
-            row[0, -1] = 1.0
-            blocks.nonneg_A.append(row)
-            blocks.nonneg_b.append(np.zeros(1))
-        else:
-            S = soc_map(contact)
-            rows = np.zeros((S.shape[0], size))
-            rows[:, offset : offset + contact.dim] = -S
-            rows[0, -1] = 1.0
-            blocks.soc_A.append(rows)
-            blocks.soc_b.append(np.zeros(S.shape[0]))
-        if contact.f_max is not None:
-            row = np.zeros((1, size))
-            row[0, n_idx] = 1.0
-            row[0, -1] = 1.0
-            blocks.nonneg_A.append(row)
-            blocks.nonneg_b.append(np.array([contact.f_max]))
-    A, b, cones = blocks.assemble(size)
+    zero_A = np.hstack((data.G_x, np.zeros((data.rank, 1))))
+    A, b, cones = assemble(
+        size, zero_A, w_r, cone_rows(grasp, size, shift=m), nonneg_A=cap, nonneg_b=[1.0 + norm(problem.wrench)]
+    )
     q = np.zeros(size)
     q[-1] = -1.0
     result = solve_conic(None, q, A, b, cones)
@@ -191,7 +185,7 @@ def feasible_start(problem: ForceProblem, data: GraspData, obj, w_r: np.ndarray,
     if u is not None:
         return u, "squeeze"
     x, margin = _margin_start(problem, data, w_r)
-    if margin > 1e-9 * (1.0 + float(np.linalg.norm(problem.wrench))):
+    if margin > 1e-9 * (1.0 + norm(problem.wrench)):
         u = project(data, struct.u_from_x(x), w_r)
         if interior(struct, u, data.f_max_list) is not None:
             return u, "max-margin"
@@ -206,6 +200,8 @@ def feasible_start(problem: ForceProblem, data: GraspData, obj, w_r: np.ndarray,
 
 # --- the two methods ------------------------------------------------------------------
 def _check_options(tol, max_iter, history) -> tuple[float, int]:
+    if history is False and type(max_iter) is int and max_iter >= 1 and type(tol) is float and 0.0 < tol < math.inf:
+        return tol, max_iter  # the defaults' types: nothing to convert
     tol = positive_scalar(tol, "tol")
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
         raise ValueError(f"max_iter: expected a positive integer, got {max_iter!r}")
@@ -222,9 +218,9 @@ def _prepare(problem: ForceProblem, W_p, W_i):
     """(data, objective, U_rᵀw) or a ready "infeasible" BackendResult when w ∉ range G."""
     data = grasp_data(problem.grasp)
     obj = data.objective(W_p, W_i)
-    w_r = data.U_r @ problem.wrench
+    w_r = data.reduce(problem.wrench)
     off_range = data.off_range(problem.wrench, w_r)
-    if off_range and off_range > 1e-9 * (1.0 + float(np.linalg.norm(problem.wrench))):
+    if off_range and off_range > 1e-9 * (1.0 + norm(problem.wrench)):
         return _infeasible(
             problem, f"the wrench is not in the range of the grasp map (rank G = {data.rank}; distance {off_range:.3g})"
         )
@@ -260,18 +256,20 @@ def newton(data: GraspData, obj, u: np.ndarray, state, w_r: np.ndarray, tol: flo
     size = U_DIM * struct.k
     f_max = data.f_max_list
     phi = obj.value_at(u, state)
+    kkt_flat, h_index, G_u, n_kkt = data.kkt.reshape(-1), data.h_index, data.G_u, size + data.rank
     for iteration in range(1, max_iter + 1):
         g, H = obj.derivatives(u, state)
-        K = data.kkt.copy()
-        K.reshape(-1)[data.h_index] = H
-        rhs = np.empty(size + data.rank)
-        rhs[:size] = g
-        rhs[size:] = data.G_u @ u.reshape(-1) - w_r
-        _, _, solution, info = lapack.dgesv(K, rhs, overwrite_a=1, overwrite_b=1)
+        # One conversion of the Python numbers: [rhs = (∇Φ, G_u u − w_r); Hessian blocks].
+        values = np.array(g + (G_u.dot(u.reshape(-1)) - w_r).tolist() + H)
+        rhs = values[:n_kkt]
+        K = kkt_flat.copy()
+        K[h_index] = values[n_kkt:]
+        # K is symmetric: its transpose is the same matrix, already in LAPACK's column order.
+        _, _, solution, info = lapack.dgesv(K.reshape(n_kkt, n_kkt).T, rhs, overwrite_a=1)
         if info != 0:
             return u, obj.value_at(u, state), "error", f"singular KKT system (LAPACK info {info})", iteration
         d = solution[:size].reshape(struct.k, U_DIM)  # minus the Newton step
-        decrement = sum(map(operator.mul, g, solution[:size].tolist()))
+        decrement = float(rhs[:size].dot(solution[:size]))
         if restart is not None:  # the infeasible-start step: in full, or replaced by a feasible start
             step, converged = 1.0, False
             trial = u - d

@@ -206,7 +206,7 @@ def lmi_force_feasibility(
         return LMIFeasibility(False, -np.inf, np.full(grasp.m, np.nan), status, message)
     margin = float(t.value)
     feasible = margin > tol * (1.0 + float(np.linalg.norm(w)))
-    if wrench is None and np.linalg.matrix_rank(G) < 6:
+    if wrench is None and grasp.rank < 6:
         feasible = False
         message += "; rank G < 6"
     return LMIFeasibility(feasible, margin, np.asarray(x.value, dtype=float), status, message)
