@@ -7,8 +7,9 @@
     small change of the wrench, against ``solve(..., "socp")`` (Clarabel direct) on the
     same wrench, interleaved so both see the same machine load; the wall time of the
     whole ``solve`` call (validation and the library's own checks included). With
-    ``new_grasp`` a fresh :class:`Grasp` is built every tick (as when contacts roll),
-    so the per-grasp setup is timed too.
+    ``new_grasp`` a fresh :class:`Grasp` is built every tick (as when contacts roll) —
+    from the same contacts, from new ``Contact`` objects, or by ``Grasp.from_arrays`` — so
+    the build and the per-grasp setup are timed with the bhm-newton tick.
 
 ``python -m benchmarks.bhm_speed [--quick]`` prints both tables; :func:`run` returns the
 records. Timings on a shared machine are noisy: medians and ratios of one run only.
@@ -17,7 +18,6 @@ records. Timings on a shared machine are noisy: medians and ratios of one run on
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
@@ -27,29 +27,53 @@ from benchmarks.report import markdown_table
 from grasp_forces import Contact, Grasp, solve
 
 
+def tick_arrays(k: int, model: str, radius: float = 0.05) -> dict:
+    """k contacts around a ball, 2π/k apart, at latitudes ±15° alternately (μ = 0.5, μ_t = 5 mm), as arrays."""
+    azimuth = 2 * np.pi * np.arange(k) / k
+    latitude = np.radians(np.where(np.arange(k) % 2, 15.0, -15.0))
+    u = np.column_stack((np.cos(latitude) * np.cos(azimuth), np.cos(latitude) * np.sin(azimuth), np.sin(latitude)))
+    return {"positions": radius * u, "normals": -u, "mu": 0.5, "model": model,
+            "torsional_mu": 0.005 if model == "sf" else None}
+
+
 def tick_grasp(k: int, model: str, radius: float = 0.05) -> Grasp:
-    """k contacts around a ball, 2π/k apart, at latitudes ±15° alternately (μ = 0.5, μ_t = 5 mm)."""
-    contacts = []
-    for i in range(k):
-        azimuth, latitude = 2 * math.pi * i / k, math.radians(15 if i % 2 else -15)
-        u = np.array([math.cos(latitude) * math.cos(azimuth), math.cos(latitude) * math.sin(azimuth), math.sin(latitude)])
-        contacts.append(Contact(radius * u, -u, mu=0.5, model=model, torsional_mu=0.005 if model == "sf" else None))
-    return Grasp(contacts)
+    """:func:`tick_arrays` as ``Grasp([Contact ...])``."""
+    a = tick_arrays(k, model, radius)
+    return Grasp([Contact(p, n, mu=a["mu"], model=model, torsional_mu=a["torsional_mu"])
+                  for p, n in zip(a["positions"], a["normals"])])
 
 
-def tick_record(k: int, model: str, ticks: int, change: float, new_grasp: bool = False, seed: int = 0) -> dict:
-    """Median wall times (µs) of warm bhm-newton and socp over ``ticks`` wrenches w₀(1 + change·N(0, 1))."""
+#: How a tick gets its grasp: the cached one, ``Grasp(same contacts)``, new ``Contact``s and a
+#: ``Grasp`` (as motion/forces.py does when the contacts roll), or ``Grasp.from_arrays``.
+NEW_GRASP = (False, "grasp", "contacts", "arrays")
+
+
+def tick_record(k: int, model: str, ticks: int, change: float, new_grasp=False, seed: int = 0) -> dict:
+    """Median wall times (µs) of warm bhm-newton and socp over ``ticks`` wrenches w₀(1 + change·N(0, 1)).
+
+    ``new_grasp`` (:data:`NEW_GRASP`; True means "grasp"): the grasp is rebuilt before each
+    bhm-newton tick and that build is timed with it (socp then solves the same new grasp).
+    """
+    new_grasp = "grasp" if new_grasp is True else new_grasp
+    if new_grasp not in NEW_GRASP:
+        raise ValueError(f"new_grasp: expected one of {NEW_GRASP}, got {new_grasp!r}")
     rng = np.random.default_rng(seed)
+    arrays = tick_arrays(k, model)
     grasp = tick_grasp(k, model)
+    builders = {
+        "grasp": lambda: Grasp(grasp.contacts),
+        "contacts": lambda: tick_grasp(k, model),
+        "arrays": lambda: Grasp.from_arrays(**arrays),
+    }
     w0 = np.array([0.2, -0.1, 9.81, 0.01, 0.02, -0.005])
     cold = solve(grasp, w0, "bhm-newton")
     previous = cold
     newton_t, socp_t, iterations, residuals = [], [], [], []
     for _ in range(ticks):
         wrench = w0 * (1.0 + change * rng.normal(size=6))
-        if new_grasp:
-            grasp = Grasp(grasp.contacts)
         start = time.perf_counter()
+        if new_grasp:
+            grasp = builders[new_grasp]()
         sol = solve(grasp, wrench, "bhm-newton", warm_start=previous)
         newton_t.append(time.perf_counter() - start)
         start = time.perf_counter()
@@ -91,7 +115,8 @@ def run(quick: bool = False, ks=None, models=("pcwf", "sf"), change: float = 1e-
     for model in models:
         for k in ks:
             records.append(tick_record(k, model, ticks, change))
-    records.append(tick_record(ks[0], models[0], ticks, change, new_grasp=True))
+    for new_grasp in NEW_GRASP[1:]:
+        records.append(tick_record(ks[0], models[0], ticks, change, new_grasp=new_grasp))
     return records
 
 
@@ -110,7 +135,7 @@ def tables(records: list[dict]) -> str:
         ["k", "model", "new grasp", "bhm-newton warm (median)", "p90", "socp (median)", "socp / newton",
          "warm its (median/max)", "cold its", "max residual"],
         [
-            [r["k"], r["model"], "yes" if r["new_grasp"] else "no", f"{r['newton_median_us']:.0f} µs",
+            [r["k"], r["model"], r["new_grasp"] or "no", f"{r['newton_median_us']:.0f} µs",
              f"{r['newton_p90_us']:.0f} µs", f"{r['socp_median_us']:.0f} µs", f"{r['socp_over_newton']:.1f}",
              f"{r['warm_iterations_median']:.0f}/{r['warm_iterations_max']}", r["cold_iterations"],
              f"{r['max_residual']:.1e}"]

@@ -6,7 +6,8 @@ run, so the ratios compare like with like. ``python -m benchmarks.socp_paths``.
 
 ``python -m benchmarks.socp_paths --hot`` measures the per-tick cost instead: the median
 wall time of one ``solve`` call on a cached grasp and with a fresh ``Grasp`` built each
-call (as a controller that rebuilds its contacts every tick does).
+call (as a controller that rebuilds its contacts every tick does), from ``Contact`` objects
+and by ``Grasp.from_arrays``.
 """
 
 from __future__ import annotations
@@ -21,14 +22,24 @@ import numpy as np
 from grasp_forces import Contact, Grasp, solve
 
 
-def ring_grasp(k: int, radius: float = 0.05) -> Grasp:
-    """k soft fingers around a ball, 2π/k apart, at latitudes ±15° alternately."""
-    contacts = []
+def ring_directions(k: int) -> np.ndarray:
+    """Outward unit vectors of k points around a ball, 2π/k apart, at latitudes ±15° alternately."""
+    rows = []
     for i in range(k):
         azimuth, latitude = 2 * math.pi * i / k, math.radians(15 if i % 2 else -15)
-        u = np.array([math.cos(latitude) * math.cos(azimuth), math.cos(latitude) * math.sin(azimuth), math.sin(latitude)])
-        contacts.append(Contact(radius * u, -u, mu=0.5, model="sf", torsional_mu=0.005))
-    return Grasp(contacts)
+        rows.append([math.cos(latitude) * math.cos(azimuth), math.cos(latitude) * math.sin(azimuth), math.sin(latitude)])
+    return np.array(rows)
+
+
+def ring_grasp(k: int, radius: float = 0.05) -> Grasp:
+    """k soft fingers around a ball at :func:`ring_directions` (μ = 0.5, μ_t = 5 mm)."""
+    return Grasp([Contact(radius * u, -u, mu=0.5, model="sf", torsional_mu=0.005) for u in ring_directions(k)])
+
+
+def ring_grasp_arrays(k: int, radius: float = 0.05) -> Grasp:
+    """:func:`ring_grasp` built by ``Grasp.from_arrays``."""
+    u = ring_directions(k)
+    return Grasp.from_arrays(radius * u, -u, mu=0.5, model="sf", torsional_mu=0.005)
 
 
 def _median_time(grasp: Grasp, wrench, repeats: int, **options) -> tuple[float, float]:
@@ -74,7 +85,8 @@ def _median_call_us(call, repeats: int) -> float:
 
 
 def hot_path(ks=(2, 4), repeats: int = 2000) -> list[dict]:
-    """Median µs of ``solve`` per call: cached grasp (both objectives) and fresh grasp."""
+    """Median µs of ``solve`` per call: cached grasp (both objectives), fresh grasp (new
+    ``Contact``s and ``Grasp``, build included) and fresh ``Grasp.from_arrays``."""
     wrench = np.array([0, 0, 9.81, 0, 0, 0])
     records = []
     for k in ks:
@@ -87,6 +99,7 @@ def hot_path(ks=(2, 4), repeats: int = 2000) -> list[dict]:
                 "cached_us": _median_call_us(lambda: solve(grasp, wrench), repeats),
                 "cached_min_norm_us": _median_call_us(lambda: solve(grasp, wrench, objective="min_norm"), repeats),
                 "fresh_us": _median_call_us(lambda: solve(ring_grasp(k), wrench), repeats),
+                "fresh_arrays_us": _median_call_us(lambda: solve(ring_grasp_arrays(k), wrench), repeats),
             }
         )
     return records
@@ -106,6 +119,6 @@ if __name__ == "__main__":
     if args.hot:
         for r in hot_path():
             print(f"k={r['k']}: cached {r['cached_us']:.0f} µs, cached min_norm {r['cached_min_norm_us']:.0f} µs, "
-                  f"fresh grasp {r['fresh_us']:.0f} µs")
+                  f"fresh grasp {r['fresh_us']:.0f} µs, fresh from_arrays {r['fresh_arrays_us']:.0f} µs")
     else:
         print(table(run(repeats=args.repeats)))

@@ -121,7 +121,11 @@ def contact_frames(normals: np.ndarray, tangents: np.ndarray | None = None) -> n
     x /= norms[:, None]
     frames = np.empty((len(normals), 3, 3))
     frames[:, :, 0] = x
-    frames[:, :, 1] = np.cross(normals, x)
+    n0, n1, n2 = normals.T
+    x0, x1, x2 = x.T
+    frames[:, 0, 1] = n1 * x2 - n2 * x1  # y = n × x (np.cross costs several times more)
+    frames[:, 1, 1] = n2 * x0 - n0 * x2
+    frames[:, 2, 1] = n0 * x1 - n1 * x0
     frames[:, :, 2] = normals
     return frames
 
