@@ -92,15 +92,47 @@ def finger_to_object_contact(finger: Surface, eta: ContactCoordinates) -> np.nda
 
 def relative_curvature(obj: Surface, finger: Surface, eta: ContactCoordinates) -> np.ndarray:
     """K_f + K̃_o with K̃_o = R_ψ K_o R_ψ (MLS eq. 5.21)."""
-    return _relative_curvature(obj.local(eta.alpha_o), finger.local(eta.alpha_f), R_psi(eta.psi))
+    K, _ = _relative_curvature(obj.local(eta.alpha_o), finger.local(eta.alpha_f), eta.psi)
+    return np.array(K).reshape(2, 2)
 
 
-def _relative_curvature(geo_o, geo_f, Rp) -> np.ndarray:
-    K = geo_f.curvature + Rp @ geo_o.curvature @ Rp
-    det = K[0, 0] * K[1, 1] - K[0, 1] * K[1, 0]
-    if abs(det) < 1e-12 * max(1.0, np.abs(K).max() ** 2):
+# 2×2 matrices in the hot paths are row-major 4-tuples of floats (a, b, c, d) = [[a, b], [c, d]].
+def _mul2(A, B) -> tuple:
+    a, b, c, d = A
+    e, f, g, h = B
+    return a * e + b * g, a * f + b * h, c * e + d * g, c * f + d * h
+
+
+def _apply2(A, x0: float, x1: float) -> tuple[float, float]:
+    a, b, c, d = A
+    return a * x0 + b * x1, c * x0 + d * x1
+
+
+def _solve2(A, x0: float, x1: float) -> tuple[float, float]:
+    """A⁻¹ x (Cramer's rule; A is a metric or a checked relative curvature, never singular)."""
+    a, b, c, d = A
+    det = a * d - b * c
+    return (d * x0 - b * x1) / det, (a * x1 - c * x0) / det
+
+
+def _flat2(M: np.ndarray) -> tuple:
+    return tuple(M.ravel().tolist())
+
+
+def _R_psi2(psi: float) -> tuple:
+    c, s = math.cos(psi), math.sin(psi)
+    return c, -s, -s, -c
+
+
+def _relative_curvature(geo_o, geo_f, psi: float) -> tuple[tuple, tuple]:
+    """(K_f + K̃_o, R_ψ) as 2×2 tuples; ValueError where the surfaces osculate."""
+    Rp = _R_psi2(psi)
+    Ko = _mul2(_mul2(Rp, _flat2(geo_o.curvature)), Rp)
+    K = tuple(f + o for f, o in zip(_flat2(geo_f.curvature), Ko))
+    det = K[0] * K[3] - K[1] * K[2]
+    if abs(det) < 1e-12 * max(1.0, max(abs(k) for k in K) ** 2):
         raise ValueError("K_f + K~_o is singular: the surfaces osculate (e.g. plane on plane)")
-    return K
+    return K, Rp
 
 
 def montana(obj: Surface, finger: Surface, eta: ContactCoordinates, V_lolf) -> tuple:
@@ -111,17 +143,24 @@ def montana(obj: Surface, finger: Surface, eta: ContactCoordinates, V_lolf) -> t
     V = np.asarray(V_lolf, dtype=float)
     if V.shape != (6,):
         raise ValueError(f"V_lolf must be a 6-vector, got shape {V.shape}")
-    geo_o, geo_f = obj.local(eta.alpha_o), finger.local(eta.alpha_f)
-    Rp = R_psi(eta.psi)
-    Kf = geo_f.curvature
-    Ko_t = Rp @ geo_o.curvature @ Rp
-    Kinv = np.linalg.inv(_relative_curvature(geo_o, geo_f, Rp))
-    Mf, Mo = geo_f.metric, geo_o.metric
-    w = np.array([-V[4], V[3]])
-    a_f = np.linalg.solve(Mf, Kinv @ (w - Ko_t @ V[:2]))
-    a_o = np.linalg.solve(Mo, Rp @ Kinv @ (w + Kf @ V[:2]))
-    psi_dot = V[5] + geo_f.torsion @ Mf @ a_f + geo_o.torsion @ Mo @ a_o
-    return a_f, a_o, float(psi_dot)
+    a_f, a_o, psi_dot = _montana(obj.local(eta.alpha_o), finger.local(eta.alpha_f), eta.psi, V.tolist())
+    return np.array(a_f), np.array(a_o), psi_dot
+
+
+def _montana(geo_o, geo_f, psi: float, V) -> tuple:
+    """Montana's equations in floats: M_f α̇_f = K⁻¹(ω' − K̃_o v), M_o α̇_o = R_ψ K⁻¹(ω' + K_f v)
+    with K = K_f + K̃_o, ω' = (−ω_y, ω_x), and ψ̇ = ω_z + T_f M_f α̇_f + T_o M_o α̇_o."""
+    v0, v1, _, wx, wy, wz = V
+    K, Rp = _relative_curvature(geo_o, geo_f, psi)
+    Ko = _mul2(_mul2(Rp, _flat2(geo_o.curvature)), Rp)
+    k0, k1 = _apply2(Ko, v0, v1)
+    f0, f1 = _solve2(K, -wy - k0, wx - k1)                   # M_f α̇_f
+    k0, k1 = _apply2(_flat2(geo_f.curvature), v0, v1)
+    o0, o1 = _apply2(Rp, *_solve2(K, -wy + k0, wx + k1))     # M_o α̇_o
+    Mf, Mo = _flat2(geo_f.metric), _flat2(geo_o.metric)
+    (tf0, tf1), (to0, to1) = geo_f.torsion.tolist(), geo_o.torsion.tolist()
+    psi_dot = wz + tf0 * f0 + tf1 * f1 + to0 * o0 + to1 * o1
+    return _solve2(Mf, f0, f1), _solve2(Mo, o0, o1), float(psi_dot)
 
 
 def rolling_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, alpha_o_dot) -> np.ndarray:
@@ -129,8 +168,8 @@ def rolling_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, alp
     moves the object contact at rate α̇_o (Montana with v = 0, ω_z = 0; notes §2)."""
     a = np.asarray(alpha_o_dot, dtype=float)
     geo_o, geo_f = obj.local(eta.alpha_o), finger.local(eta.alpha_f)
-    Rp = R_psi(eta.psi)
-    return R0 @ _relative_curvature(geo_o, geo_f, Rp) @ Rp @ geo_o.metric @ a
+    K, Rp = _relative_curvature(geo_o, geo_f, eta.psi)
+    return R0 @ np.array(K).reshape(2, 2) @ np.array(Rp).reshape(2, 2) @ geo_o.metric @ a
 
 
 def rolling_rates(obj: Surface, finger: Surface, eta: ContactCoordinates, alpha_o_dot) -> tuple:
@@ -148,11 +187,16 @@ def rolling_operator(obj: Surface, finger: Surface, eta: ContactCoordinates) -> 
     """T_i(η_i) of eq. (5), corrected (notes §1):
     T_i = −Ad_{g_{l_o l_f}} B^c R_0 (K_f + K̃_o) R_ψ M_o = −B^c R_ψ R_0 (K_f + K̃_o) R_ψ M_o,
     so that Ṽ_{pf_i} = Ad_{g_{l_o o}} V_po − T_i α̇_{o_i} rolls the contact at rate α̇_{o_i}."""
-    geo_o, geo_f = obj.local(eta.alpha_o), finger.local(eta.alpha_f)
-    Rp = R_psi(eta.psi)
     T = np.zeros((6, 2))
-    T[3:5] = -(Rp @ R0 @ _relative_curvature(geo_o, geo_f, Rp) @ Rp @ geo_o.metric)   # −B^c (…)
+    T[3:5] = np.array(_rolling_block(obj.local(eta.alpha_o), finger.local(eta.alpha_f), eta.psi)).reshape(2, 2)
     return T
+
+
+def _rolling_block(geo_o, geo_f, psi: float) -> tuple:
+    """Rows 3–4 of T_i, −R_ψ R_0 (K_f + K̃_o) R_ψ M_o (−B^c (…)), as a 2×2 tuple."""
+    K, Rp = _relative_curvature(geo_o, geo_f, psi)
+    a, b, c, d = _mul2(_mul2(_mul2(Rp, (0.0, 1.0, -1.0, 0.0)), K), _mul2(Rp, _flat2(geo_o.metric)))
+    return -a, -b, -c, -d
 
 
 def contact_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, V_po, V_pf) -> np.ndarray:

@@ -20,10 +20,11 @@ from typing import Sequence
 
 import numpy as np
 
-from motion.contact_kinematics import (contact_velocity, finger_to_object_contact, montana,
-                                       object_contact_frame, rolling_operator, wrench_basis)
+import math
+
+from motion.contact_kinematics import R_psi3, _apply2, _montana, _rolling_block, wrench_basis
 from motion.quality import ContactDistanceQuality, GraspMapQuality, QualityFunction, characteristic_length
-from motion.rigid import _adjoint_apply, _adjoint_inverse_apply, adjoint, inverse
+from motion.rigid import _adjoint_apply_rp, _adjoint_inverse_apply_rp, _adjoint_inverse_rp
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates, CoordinatedMotion
 
@@ -33,7 +34,8 @@ RESOLUTIONS = ("contact", "fingertip", "joint")
 
 def object_twist_at_contact(obj: Surface, eta: ContactCoordinates, V_po) -> np.ndarray:
     """a = Ad_{g_{l_o o}} V_po: the object body twist written in L_o (eq. 3)."""
-    return _adjoint_inverse_apply(object_contact_frame(obj, eta), np.asarray(V_po, dtype=float))
+    geo = obj.local(eta.alpha_o)
+    return _adjoint_inverse_apply_rp(geo.frame, geo.point, np.asarray(V_po, dtype=float))
 
 
 def coordinated_local_twist(a, T, alpha_o_dot) -> np.ndarray:
@@ -47,11 +49,36 @@ def individual_fingertip_twist(B, Ad_lo_f, a, resolution: str, jacobian=None) ->
     if resolution == "contact":
         return np.linalg.solve(Ad_lo_f, B @ rhs)
     if resolution == "fingertip":
-        return np.linalg.pinv(B.T @ Ad_lo_f) @ rhs
+        return _min_norm(B.T @ Ad_lo_f, rhs)
     if jacobian is None:
         raise ValueError("jacobians are required for resolution='joint'")
     J = np.asarray(jacobian, dtype=float)
-    return J @ (np.linalg.pinv(B.T @ Ad_lo_f @ J) @ rhs)
+    return J @ _min_norm(B.T @ (Ad_lo_f @ J), rhs)
+
+
+def _min_norm(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """pinv(A) b for a small matrix A.  Where a determinant bound certifies that A has full
+    row rank with σ_min/σ_max far above pinv's cut-off, pinv(A) = A⁻¹ (square) or
+    Aᵀ(AAᵀ)⁻¹ (wide), solved by LU; otherwise (rank-deficient, ill-conditioned or tall)
+    by pinv itself."""
+    m, n = A.shape
+    if m == n:
+        # σ_min/σ_max ≥ |det A| / ‖A‖_F^n.
+        if abs(np.linalg.det(A)) > 1e-12 * float((A * A).sum()) ** (0.5 * n):
+            return np.linalg.solve(A, b)
+    elif m < n:
+        G = A @ A.T
+        # σ_min²/σ_max² ≥ det G / (tr G)^m: cond(A) ≤ 100, so the normal equations are accurate.
+        if np.linalg.det(G) > 1e-4 * float(np.trace(G)) ** m:
+            return A.T @ np.linalg.solve(G, b)
+    return np.linalg.pinv(A) @ b
+
+
+def _lf_from_lo(d, psi: float) -> list[float]:
+    """A twist (v, ω) in L_o written in L_f: both parts rotated by R_ψ³ (g_{l_f l_o} = (R_ψ³, 0))."""
+    c, s = math.cos(psi), math.sin(psi)
+    d0, d1, d2, d3, d4, d5 = d
+    return [c * d0 - s * d1, -s * d0 - c * d1, -d2, c * d3 - s * d4, -s * d3 - c * d4, -d5]
 
 
 class CoordinatedMotionGenerator:
@@ -110,16 +137,22 @@ class CoordinatedMotionGenerator:
             quality, grads = self.quality.value(alphas), None
         twists, rates = [], []
         for i, (fin, eta) in enumerate(zip(self.fingertip_surfaces, contacts)):
-            a = object_twist_at_contact(obj, eta, V_po)
-            g_f_lo = finger_to_object_contact(fin, eta)
+            geo_o, geo_f = obj.local(eta.alpha_o), fin.local(eta.alpha_f)
+            a = _adjoint_inverse_apply_rp(geo_o.frame, geo_o.point, V_po)       # Ad_{g_{l_o o}} V_po
+            R_f_lo, p_f = geo_f.frame @ R_psi3(eta.psi), geo_f.point              # g_{f l_o}
             if self.law == "coordinated":
                 a_dot = self.lam[i] * grads[i]
-                V_pf = _adjoint_apply(g_f_lo, coordinated_local_twist(a, rolling_operator(obj, fin, eta), a_dot))
+                local = a.copy()                                                  # Ṽ = a − T_i α̇_o (eq. 5)
+                local[3:5] -= _apply2(_rolling_block(geo_o, geo_f, eta.psi), a_dot[0], a_dot[1])
+                V_pf = _adjoint_apply_rp(R_f_lo, p_f, local)
             else:
                 J = None if jacobians is None else jacobians[i]
-                V_pf = individual_fingertip_twist(self.B, adjoint(inverse(g_f_lo)), a, self.resolution, J)
-                # The contact's resulting motion, from Montana's equations (eq. 10's α̇_o).
-                a_dot = montana(obj, fin, eta, contact_velocity(obj, fin, eta, V_po, V_pf))[1]
+                Ad_lo_f = _adjoint_inverse_rp(R_f_lo, p_f)
+                V_pf = individual_fingertip_twist(self.B, Ad_lo_f, a, self.resolution, J)
+                # The contact's resulting motion, from Montana's equations (eq. 10's α̇_o), under
+                # V_{l_o l_f} = Ad_{g_{l_f l_o}}(Ṽ − a) in L_f (= contact_velocity(…, V_po, V_pf)).
+                V_lolf = _lf_from_lo((Ad_lo_f @ V_pf - a).tolist(), eta.psi)
+                a_dot = np.array(_montana(geo_o, geo_f, eta.psi, V_lolf)[1])
             twists.append(V_pf)
             rates.append(a_dot)
         return CoordinatedMotion(fingertip_twists=twists, alpha_o_dot=rates, quality=quality)

@@ -192,7 +192,11 @@ def adjoint(g) -> np.ndarray:
 
 def _adjoint_apply(g, xi) -> np.ndarray:
     """Ad_g ξ = (R v + p × R ω, R ω) without forming Ad_g (internal hot path)."""
-    R, p = g[:3, :3], g[:3, 3]
+    return _adjoint_apply_rp(g[:3, :3], g[:3, 3], xi)
+
+
+def _adjoint_apply_rp(R, p, xi) -> np.ndarray:
+    """Ad_g ξ for g = (R, p) given as its parts."""
     w = R @ xi[3:]
     out = np.empty(6)
     out[:3] = R @ xi[:3] + cross(p, w)
@@ -202,11 +206,25 @@ def _adjoint_apply(g, xi) -> np.ndarray:
 
 def _adjoint_inverse_apply(g, xi) -> np.ndarray:
     """Ad_{g⁻¹} ξ = (Rᵀ(v − p × ω), Rᵀ ω) without forming a matrix (internal hot path)."""
-    R, p = g[:3, :3], g[:3, 3]
+    return _adjoint_inverse_apply_rp(g[:3, :3], g[:3, 3], xi)
+
+
+def _adjoint_inverse_apply_rp(R, p, xi) -> np.ndarray:
+    """Ad_{g⁻¹} ξ for g = (R, p) given as its parts."""
     out = np.empty(6)
     out[:3] = (xi[:3] - cross(p, xi[3:])) @ R
     out[3:] = xi[3:] @ R
     return out
+
+
+def _adjoint_inverse_rp(R, p) -> np.ndarray:
+    """Ad_{g⁻¹} = [[Rᵀ, −Rᵀ p̂], [0, Rᵀ]] for g = (R, p) (= adjoint(inverse(g)))."""
+    A = np.zeros((6, 6))
+    Rt = R.T
+    A[:3, :3] = Rt
+    A[:3, 3:] = -Rt @ _hat(p)
+    A[3:, 3:] = Rt
+    return A
 
 
 def wrench_transform(g_ba) -> np.ndarray:

@@ -96,33 +96,43 @@ class Surface(ABC):
             geo = cache[key] = self._local(alpha)
         return geo
 
+    def _chart(self, u: float, v: float) -> tuple:
+        """(c, c_u, c_v, c_uu, c_uv, c_vv) at (u, v) as sequences of 3 floats (internal: the
+        built-in surfaces compute them in floats; others convert :meth:`derivatives`)."""
+        return tuple(d.tolist() for d in self.derivatives(np.array([u, v])))
+
     def _local(self, alpha: np.ndarray) -> LocalGeometry:
-        c, cu, cv, cuu, cuv, cvv = self.derivatives(alpha)
-        ncu = math.sqrt(cu @ cu)
-        x = cu / ncu
-        xcv = x @ cv
-        y = cv - x * xcv
-        ny = math.sqrt(y @ y)
+        # The formulas of the module docstring, in floats (3-vectors and 2×2 blocks).
+        (c, (a0, a1, a2), (b0, b1, b2), (p0, p1, p2), (q0, q1, q2),
+         (r0, r1, r2)) = self._chart(float(alpha[0]), float(alpha[1]))
+        ncu = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        x0, x1, x2 = a0 / ncu, a1 / ncu, a2 / ncu
+        xcv = x0 * b0 + x1 * b1 + x2 * b2
+        y0, y1, y2 = b0 - x0 * xcv, b1 - x1 * xcv, b2 - x2 * xcv
+        ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
         if ny < 1e-12:
             raise ValueError(f"the chart is singular at alpha={alpha}")
-        y = y / ny
-        z = cross(x, y)
-        R = np.empty((3, 3))
-        R[:, 0], R[:, 1], R[:, 2] = x, y, z
-        # M = [x y]ᵀ[c_u c_v] = [[|c_u|, x·c_v], [0, |y'|]] (upper triangular).
-        M = np.array([[ncu, xcv], [0.0, ny]])
-        Minv = np.array([[1.0 / ncu, -xcv / (ncu * ny)], [0.0, 1.0 / ny]])
-        zuv = z @ cuv
-        II = np.array([[z @ cuu, zuv], [zuv, z @ cvv]])
-        K = -Minv.T @ II @ Minv
-        T = np.array([y @ cuu, y @ cuv]) / ncu @ Minv
-        return LocalGeometry(*_frozen(np.array(c, dtype=float), R, M, K, T))
+        y0, y1, y2 = y0 / ny, y1 / ny, y2 / ny
+        z0, z1, z2 = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
+        # M = [x y]ᵀ[c_u c_v] = [[|c_u|, x·c_v], [0, |y'|]] (upper triangular); M⁻¹ = [[m, n], [0, l]].
+        m, n, l = 1.0 / ncu, -xcv / (ncu * ny), 1.0 / ny
+        # II_jk = z·c_jk; K = −M⁻ᵀ II M⁻¹.
+        e, f, g = z0 * p0 + z1 * p1 + z2 * p2, z0 * q0 + z1 * q1 + z2 * q2, z0 * r0 + z1 * r1 + z2 * r2
+        h0, h1, h2, h3 = e * m, e * n + f * l, f * m, f * n + g * l          # II M⁻¹
+        k01 = -(m * h1)
+        K = np.array([[-(m * h0), k01], [k01, -(n * h1 + l * h3)]])
+        # T = [y·c_uu, y·c_uv] / |c_u| M⁻¹.
+        t0, t1 = (y0 * p0 + y1 * p1 + y2 * p2) / ncu, (y0 * q0 + y1 * q1 + y2 * q2) / ncu
+        return LocalGeometry(*_frozen(np.array(c, dtype=float),
+                                      np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]]),
+                                      np.array([[ncu, xcv], [0.0, ny]]), K,
+                                      np.array([t0 * m, t0 * n + t1 * l])))
 
     def point(self, alpha) -> np.ndarray:
         """c(α) (defined also where the Gauss frame is not, e.g. at a sphere's poles)."""
         alpha = _alpha(alpha)
         geo = self.__dict__.get("_local_cache", {}).get((float(alpha[0]), float(alpha[1])))
-        return geo.point.copy() if geo is not None else np.array(self.derivatives(alpha)[0], dtype=float)
+        return geo.point.copy() if geo is not None else np.array(self._chart(*alpha.tolist())[0], dtype=float)
 
     def jacobian(self, alpha) -> np.ndarray:
         """∂c/∂α = [c_u c_v] ∈ R^{3×2}."""
@@ -162,16 +172,20 @@ class Surface(ABC):
         return self.local(alpha).torsion.copy()
 
 
-def _ellipsoid_chart(D, u: float, v: float) -> tuple[np.ndarray, ...]:
-    """c = D(cos u cos v, −cos u sin v, sin u) and its derivatives (D: radius or the
-    three semi-axes): the chart of Sphere and Ellipsoid."""
+def _ellipsoid_chart(a: float, b: float, c: float, u: float, v: float) -> tuple:
+    """c = (a cos u cos v, −b cos u sin v, c sin u) and its derivatives, in floats (a = b = c
+    the radius for a Sphere, the semi-axes for an Ellipsoid)."""
     cu, su, cv, sv = math.cos(u), math.sin(u), math.cos(v), math.sin(v)
-    return (D * np.array([cu * cv, -cu * sv, su]),
-            D * np.array([-su * cv, su * sv, cu]),
-            D * np.array([-cu * sv, -cu * cv, 0.0]),
-            D * np.array([-cu * cv, cu * sv, -su]),
-            D * np.array([su * sv, su * cv, 0.0]),
-            D * np.array([-cu * cv, cu * sv, 0.0]))
+    return ((a * cu * cv, -b * cu * sv, c * su),
+            (-a * su * cv, b * su * sv, c * cu),
+            (-a * cu * sv, -b * cu * cv, 0.0),
+            (-a * cu * cv, b * cu * sv, -c * su),
+            (a * su * sv, b * su * cv, 0.0),
+            (-a * cu * cv, b * cu * sv, 0.0))
+
+
+def _arrays(chart: tuple) -> tuple[np.ndarray, ...]:
+    return tuple(np.array(d, dtype=float) for d in chart)
 
 
 class Sphere(Surface):
@@ -182,7 +196,11 @@ class Sphere(Surface):
         self.radius = _positive(radius, "radius")
 
     def derivatives(self, alpha):
-        return _ellipsoid_chart(self.radius, *_alpha(alpha))
+        return _arrays(self._chart(*_alpha(alpha)))
+
+    def _chart(self, u, v):
+        r = self.radius
+        return _ellipsoid_chart(r, r, r, u, v)
 
     def locate(self, point=None, normal=None):
         """u = asin n_z, v = atan2(−n_y, n_x), n the normal (or point/ρ)."""
@@ -205,7 +223,11 @@ class Ellipsoid(Surface):
         self.axes = np.array([_positive(a, "a"), _positive(b, "b"), _positive(c, "c")])
 
     def derivatives(self, alpha):
-        return _ellipsoid_chart(self.axes, *_alpha(alpha))
+        return _arrays(self._chart(*_alpha(alpha)))
+
+    def _chart(self, u, v):
+        a, b, c = self.axes.tolist()
+        return _ellipsoid_chart(a, b, c, u, v)
 
     def locate(self, point=None, normal=None):
         """From the normal: the point with that normal is D²n/√(nᵀD²n), D = diag(a, b, c);
@@ -229,9 +251,11 @@ class Plane(Surface):
     fingertip it is a flat (disk) fingertip whose frame F has z along its face normal."""
 
     def derivatives(self, alpha):
-        u, v = _alpha(alpha)
-        z = np.zeros(3)
-        return np.array([u, v, 0.0]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), z, z, z
+        return _arrays(self._chart(*_alpha(alpha)))
+
+    def _chart(self, u, v):
+        z = (0.0, 0.0, 0.0)
+        return (float(u), float(v), 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), z, z, z
 
     def locate(self, point=None, normal=None):
         """α = (x, y) of the point."""
@@ -254,12 +278,13 @@ class Cylinder(Surface):
         self.radius = _positive(radius, "radius")
 
     def derivatives(self, alpha):
-        u, v = _alpha(alpha)
+        return _arrays(self._chart(*_alpha(alpha)))
+
+    def _chart(self, u, v):
         r = self.radius
-        c, s = np.cos(u), np.sin(u)
-        z = np.zeros(3)
-        return (np.array([r * c, r * s, v]), np.array([-r * s, r * c, 0.0]),
-                np.array([0.0, 0.0, 1.0]), np.array([-r * c, -r * s, 0.0]), z, z)
+        c, s = math.cos(u), math.sin(u)
+        z = (0.0, 0.0, 0.0)
+        return (r * c, r * s, float(v)), (-r * s, r * c, 0.0), (0.0, 0.0, 1.0), (-r * c, -r * s, 0.0), z, z
 
     def locate(self, point=None, normal=None):
         """α = (u, v) of a surface point: v = z of the point (so ``point`` is required —
