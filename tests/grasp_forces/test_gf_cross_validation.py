@@ -113,13 +113,15 @@ def inaccurate(sol) -> bool:
 
 
 # Independent solvers behind cvxpy (its default, CLARABEL, is the direct path's solver):
-# ECOS (interior point, another code base) and SCS (first-order ADMM), at tight tolerances.
-INDEPENDENT = [("ECOS", 1e-9), ("SCS", 1e-10)]
+# ECOS (interior point, another code base) and SCS (first-order ADMM), at tight tolerances,
+# with the share of cases each must answer: ECOS ends 9–17 of the 120 min_norm cases
+# "inaccurate" at 1e-9, depending on round-off in G; SCS answers all of them.
+INDEPENDENT = [("ECOS", 1e-9, 0.8), ("SCS", 1e-10, 0.95)]
 
 
-@pytest.mark.parametrize("solver, tol", INDEPENDENT, ids=[s for s, _ in INDEPENDENT])
+@pytest.mark.parametrize("solver, tol, answered", INDEPENDENT, ids=[s for s, _, _ in INDEPENDENT])
 @pytest.mark.parametrize("objective", ["min_normal", "min_norm"])
-def test_socp_direct_agrees_with_an_independent_cvxpy_solver(objective, solver, tol):
+def test_socp_direct_agrees_with_an_independent_cvxpy_solver(objective, solver, tol, answered):
     compared = 0
     for grasp, wrench in CASES:
         direct = solve(grasp, wrench, "socp", objective)
@@ -134,7 +136,7 @@ def test_socp_direct_agrees_with_an_independent_cvxpy_solver(objective, solver, 
         assert direct.status == modelled.status, (grasp, wrench, modelled.message)
         if direct.success:
             assert abs(direct.objective - modelled.objective) <= 1e-6 * max(1.0, abs(modelled.objective))
-    assert compared >= 0.9 * len(CASES)  # ECOS on min_norm: 11 of 120 inaccurate at 1e-9
+    assert compared >= answered * len(CASES)
 
 
 def test_cvxpy_inaccurate_is_not_optimal():
