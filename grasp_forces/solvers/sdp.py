@@ -26,6 +26,7 @@ from grasp_forces.bhm_objective import Weights
 from grasp_forces.grasp import Grasp
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.registry import register_method
+from grasp_forces.solvers._cvxpy import run as run_cvxpy
 
 SOLVERS = ("CLARABEL", "SCS")
 
@@ -47,12 +48,6 @@ def _psd(M):
     if M.shape == (1, 1):
         return M[0, 0] >= 0
     return 0.5 * (M + M.T) >> 0
-
-
-def _solver_options(solver: str, tol: float, max_iter: int) -> dict:
-    if solver == "CLARABEL":
-        return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": max_iter}
-    return {"eps_abs": tol, "eps_rel": tol, "max_iters": max_iter}
 
 
 def _check_solver(solver) -> str:
@@ -77,24 +72,6 @@ def _bhm_cost(cp, blocks, slacks, weights: Weights):
         constraints.append(cp.bmat([[0.5 * (P + P.T), R], [R, Y]]) >> 0)
         cost += cp.trace(Wp @ P) + cp.trace(Y)
     return constraints, cost
-
-
-def _run(cp, cvx, solver: str, tol: float, max_iter: int, verbose: bool):
-    """Solve; returns (library status, message, iterations)."""
-    try:
-        cvx.solve(solver=solver, verbose=verbose, **_solver_options(solver, tol, max_iter))
-    except cp.SolverError as exc:
-        return "error", f"cvxpy/{solver}: {exc}", 0
-    stats = cvx.solver_stats
-    iterations = int(stats.num_iters or 0) if stats is not None else 0
-    status = {
-        cp.OPTIMAL: "optimal",
-        cp.OPTIMAL_INACCURATE: "optimal",
-        cp.INFEASIBLE: "infeasible",
-        cp.INFEASIBLE_INACCURATE: "infeasible",
-        cp.USER_LIMIT: "max_iter",
-    }.get(cvx.status, "error")
-    return status, f"cvxpy/{solver}: {cvx.status}", iterations
 
 
 @register_method(
@@ -131,7 +108,7 @@ def solve_sdp(
         constraints += [_psd(P) for P in blocks] + [s >= 0 for s in slacks]
         cost = cp.sum(x[grasp.normal_indices])
     cvx = cp.Problem(cp.Minimize(cost), constraints)
-    status, message, iterations = _run(cp, cvx, solver, tol, max_iter, verbose)
+    status, message, iterations = run_cvxpy(cvx, solver, tol, max_iter, verbose)
     info = {"backend": f"cvxpy/{solver}"}
     if status != "optimal" or x.value is None:
         return BackendResult(np.full(grasp.m, np.nan), status, message, iterations, info=info)
@@ -201,7 +178,7 @@ def lmi_force_feasibility(
         constraints = [G @ x == w, t <= 1.0 + float(np.linalg.norm(w))]
     constraints += [_psd(P - t * np.eye(P.shape[0])) for P in blocks] + [s >= t for s in slacks]
     cvx = cp.Problem(cp.Maximize(t), constraints)
-    status, message, _ = _run(cp, cvx, solver, tol, 200, verbose)
+    status, message, _ = run_cvxpy(cvx, solver, tol, 200, verbose)
     if status != "optimal" or t.value is None:
         return LMIFeasibility(False, -np.inf, np.full(grasp.m, np.nan), status, message)
     margin = float(t.value)

@@ -25,6 +25,7 @@ from grasp_forces.cones import soc_map
 from grasp_forces.conic import assemble, solve_conic
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.registry import register_method
+from grasp_forces.solvers._cvxpy import run as run_cvxpy
 
 BACKENDS = ("clarabel", "cvxpy")
 
@@ -98,35 +99,11 @@ def _solve_cvxpy(problem: ForceProblem, solver: str, tol: float, max_iter: int, 
     else:
         cost = cp.quad_form(x, cp.psd_wrap(problem.weight_matrix()))
     cvx = cp.Problem(cp.Minimize(cost), constraints)
-    solver_options = {}
-    if solver.upper() == "CLARABEL":
-        solver_options = {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": max_iter}
-    elif solver.upper() == "ECOS":
-        solver_options = {"abstol": tol, "reltol": tol, "feastol": tol, "max_iters": max_iter}
-    elif solver.upper() == "SCS":
-        solver_options = {"eps_abs": tol, "eps_rel": tol, "max_iters": max(max_iter, 100_000)}
-    try:
-        cvx.solve(solver=solver.upper(), verbose=verbose, **solver_options)
-    except cp.SolverError as exc:
-        return BackendResult(np.full(grasp.m, np.nan), "error", f"cvxpy/{solver}: {exc}", info={"backend": f"cvxpy/{solver.upper()}"})
-    stats = cvx.solver_stats
-    iterations = int(stats.num_iters or 0) if stats is not None else 0
-    info = {"backend": f"cvxpy/{solver.upper()}"}
-    if cvx.status == cp.OPTIMAL:
-        return BackendResult(np.asarray(x.value, float), "optimal", f"cvxpy/{solver}: {cvx.status}", iterations, info=info)
-    if cvx.status == cp.INFEASIBLE:
-        return BackendResult(np.full(grasp.m, np.nan), "infeasible", f"cvxpy/{solver}: {cvx.status}", iterations, info=info)
-    if cvx.status in (cp.OPTIMAL_INACCURATE, cp.INFEASIBLE_INACCURATE):
-        # The solver stopped short of its tolerances: neither an answer nor a proof.
-        value = np.full(grasp.m, np.nan) if x.value is None else np.asarray(x.value, float)
-        return BackendResult(
-            value, "error", f"cvxpy/{solver}: {cvx.status} (not accepted: the solver missed its tolerances)",
-            iterations, info=info,
-        )
-    if cvx.status == cp.USER_LIMIT:
-        value = np.full(grasp.m, np.nan) if x.value is None else np.asarray(x.value, float)
-        return BackendResult(value, "max_iter", f"cvxpy/{solver}: {cvx.status}", iterations, info=info)
-    return BackendResult(np.full(grasp.m, np.nan), "error", f"cvxpy/{solver}: {cvx.status}", iterations, info=info)
+    solver = solver.upper()
+    status, message, iterations = run_cvxpy(cvx, solver, tol, max_iter, verbose)
+    keep = status in ("optimal", "max_iter", "error") and x.value is not None
+    value = np.asarray(x.value, float) if keep else np.full(grasp.m, np.nan)
+    return BackendResult(value, status, message, iterations, info={"backend": f"cvxpy/{solver}"})
 
 
 @register_method(
