@@ -92,9 +92,21 @@ class SerialChain:
 
 
 def dls_rates(J, V, damping: float = 1e-3) -> np.ndarray:
-    """θ̇ = Jᵀ(JJᵀ + λ²I)⁻¹ V, the damped least-squares inverse (Wampler 1986)."""
-    J = np.asarray(J, dtype=float)
-    return J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(J.shape[0]), np.asarray(V, dtype=float))
+    """θ̇ = Jᵀ(JJᵀ + λ²I)⁻¹ V, the damped least-squares inverse (Wampler 1986); solved as
+    (JᵀJ + λ²I)⁻¹JᵀV, the same rates, when J has fewer columns than rows."""
+    return _dls_rates(np.asarray(J, dtype=float), np.asarray(V, dtype=float), damping)
+
+
+def _dls_rates(J: np.ndarray, V: np.ndarray, damping: float) -> np.ndarray:
+    m, n = J.shape
+    d2 = damping * damping
+    if n < m:                       # the smaller system: n × n
+        A = J.T @ J
+        A.flat[:: n + 1] += d2
+        return np.linalg.solve(A, J.T @ V)
+    A = J @ J.T
+    A.flat[:: m + 1] += d2
+    return J.T @ np.linalg.solve(A, V)
 
 
 def task_weights(weights) -> np.ndarray | None:
@@ -113,9 +125,11 @@ def weighted_rows(J, V, weights=None) -> tuple[np.ndarray, np.ndarray]:
     """(W^½ J, W^½ V) on the rows of positive weight, W = diag(weights) (None: J, V).
     The DLS of the result minimises ‖W^½ (J θ̇ − V)‖² + λ²‖θ̇‖²; zero-weight rows are
     dropped, so they cost nothing and need no damping."""
-    J = np.asarray(J, dtype=float)
-    V = np.asarray(V, dtype=float)
-    w = task_weights(weights)
+    return _weighted_rows(np.asarray(J, dtype=float), np.asarray(V, dtype=float), task_weights(weights))
+
+
+def _weighted_rows(J: np.ndarray, V: np.ndarray, w: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`weighted_rows` with already checked weights (internal)."""
     if w is None:
         return J, V
     if J.shape[0] != 6 or V.shape != (6,):
@@ -132,14 +146,25 @@ def limited_dls_rates(J, V, theta, lower, upper, dt: float, damping: float = 1e-
     ``weights``: optional task-space weights of the twist's rows (:func:`weighted_rows`):
     the rates minimise ‖W^½ (J θ̇ − V)‖² + damping²‖θ̇‖²; None weighs v and ω alike."""
     J, V = weighted_rows(J, V, weights)
-    theta = np.asarray(theta, dtype=float)
-    lo, hi = (np.asarray(lower, dtype=float) - theta) / dt, (np.asarray(upper, dtype=float) - theta) / dt
-    lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)  # a joint already past a limit may only return
-    rates = np.zeros(J.shape[1])
-    free = np.ones(J.shape[1], dtype=bool)
-    for _ in range(J.shape[1]):
+    return _limited_dls_rates(J, V, np.asarray(theta, dtype=float), np.asarray(lower, dtype=float),
+                              np.asarray(upper, dtype=float), dt, damping)
+
+
+def _limited_dls_rates(J, V, theta, lower, upper, dt: float, damping: float) -> np.ndarray:
+    """:func:`limited_dls_rates` on weighted rows and float arrays (internal)."""
+    lo, hi = np.minimum((lower - theta) / dt, 0.0), np.maximum((upper - theta) / dt, 0.0)
+    # (a joint already past a limit may only return)
+    rates = _dls_rates(J, V, damping)
+    over = (rates < lo) | (rates > hi)
+    if not over.any():              # the common case: no joint reaches a limit
+        return rates
+    free = ~over
+    rates[over] = np.clip(rates[over], lo[over], hi[over])
+    for _ in range(J.shape[1] - 1):
+        if not free.any():
+            break
         residual = V - J[:, ~free] @ rates[~free]
-        rates[free] = dls_rates(J[:, free], residual, damping) if free.any() else 0.0
+        rates[free] = _dls_rates(J[:, free], residual, damping)
         over = free & ((rates < lo) | (rates > hi))
         if not over.any():
             break
@@ -228,5 +253,8 @@ class DLSInverseKinematics:
     def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
         theta = np.asarray(theta, dtype=float)
         lo, hi = self._limits(finger, theta.size)
-        rates = limited_dls_rates(jacobian, twist, theta, lo, hi, dt, self.damping, self.finger_weights(finger))
+        # The weights were checked on construction.
+        J, V = _weighted_rows(np.asarray(jacobian, dtype=float), np.asarray(twist, dtype=float),
+                              self.finger_weights(finger))
+        rates = _limited_dls_rates(J, V, theta, lo, hi, dt, self.damping)
         return np.clip(theta + rates * dt, lo, hi), rates

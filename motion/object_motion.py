@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from motion.rigid import adjoint, check_pose, cross, exp_se3, inverse, log_se3
+from motion.rigid import _adjoint_apply, _exp_se3, _log_se3, check_pose, cross, exp_se3, inverse, log_se3
 from motion.types import ObjectTarget
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -36,7 +36,7 @@ def gravity_wrench(R_po, mass: float, com=(0.0, 0.0, 0.0), gravity=GRAVITY) -> n
 def tracking_twist(g_po, g_d, V_d, gain: float) -> np.ndarray:
     """V_po^d = Ad_{g_e} V_d + k_p log(g_e)^∨, g_e = g_po⁻¹ g_d."""
     g_e = inverse(g_po) @ g_d
-    return adjoint(g_e) @ V_d + gain * log_se3(g_e)
+    return _adjoint_apply(g_e, np.asarray(V_d, dtype=float)) + gain * _log_se3(g_e)
 
 
 class ObjectMotionGenerator(ABC):
@@ -105,7 +105,7 @@ class ScrewMotion(ObjectMotionGenerator):
             raise ValueError("twist must be a finite 6-vector")
 
     def reference(self, t):
-        return self.start_pose @ exp_se3(self.twist * max(t, 0.0)), self.twist.copy()
+        return self.start_pose @ _exp_se3(self.twist * max(t, 0.0)), self.twist.copy()
 
 
 class WaypointMotion(ObjectMotionGenerator):
@@ -130,4 +130,4 @@ class WaypointMotion(ObjectMotionGenerator):
         T = self.times[k + 1] - self.times[k]
         s, ds = quintic((t - self.times[k]) / T)
         ds = ds / T if t >= self.times[0] else 0.0
-        return self.poses[k] @ exp_se3(s * self.twists[k]), ds * self.twists[k]
+        return self.poses[k] @ _exp_se3(s * self.twists[k]), ds * self.twists[k]

@@ -66,8 +66,12 @@ class QualityFunction(ABC):
     def _metric_gradient(self, alphas, partials) -> list[np.ndarray]:
         out = []
         for a, d in zip(alphas, partials):
-            M = self.surface.local(a).metric
-            out.append(np.linalg.solve(M.T @ M, d))
+            (m00, m01), (m10, m11) = self.surface.local(a).metric.tolist()
+            # (MᵀM)⁻¹ d by Cramer's rule (MᵀM is 2×2 symmetric positive definite).
+            g00, g01, g11 = m00 * m00 + m10 * m10, m00 * m01 + m10 * m11, m01 * m01 + m11 * m11
+            d0, d1 = float(d[0]), float(d[1])
+            det = g00 * g11 - g01 * g01
+            out.append(np.array([(g11 * d0 - g01 * d1) / det, (g00 * d1 - g01 * d0) / det]))
         return out
 
 
@@ -85,6 +89,20 @@ class ContactDistanceQuality(QualityFunction):
         a1, a2 = self._pair(alphas)
         d = self.surface.point(a2) - self.surface.point(a1)
         return [-2.0 * self.surface.jacobian(a1).T @ d, 2.0 * self.surface.jacobian(a2).T @ d]
+
+    def value_and_gradient(self, alphas):
+        """f and ∇_i f = (M_iᵀM_i)⁻¹ (∂f/∂α_i)ᵀ = ∓2 M_i⁻¹ [x_i y_i]ᵀ (p_2 − p_1), since
+        ∂c/∂α = [x y] M: from the local geometry at both contacts."""
+        a1, a2 = self._pair(alphas)
+        g1, g2 = self.surface.local(a1), self.surface.local(a2)
+        d = g2.point - g1.point
+        out = []
+        for geo, sign in ((g1, -2.0), (g2, 2.0)):
+            e0, e1 = (sign * (d @ geo.frame[:, :2])).tolist()
+            (m00, m01), (m10, m11) = geo.metric.tolist()     # M⁻¹ e by Cramer's rule
+            det = m00 * m11 - m01 * m10
+            out.append(np.array([(m11 * e0 - m01 * e1) / det, (m00 * e1 - m10 * e0) / det]))
+        return float(d @ d), out
 
     @staticmethod
     def _pair(alphas):
@@ -178,8 +196,28 @@ class GraspMapQuality(CallableQuality):
         super().__init__(surface, self._sigma_min, step)
 
     def _sigma_min(self, alphas):
-        return float(np.linalg.svd(grasp_map(self.surface, alphas, self.model, self.length),
-                                   compute_uv=False)[-1])
+        return float(np.linalg.svd(self._grasp_map(_alphas(alphas)), compute_uv=False)[-1])
+
+    def _grasp_map(self, alphas) -> np.ndarray:
+        """:func:`grasp_map` from the surface's local geometry, without building a Grasp:
+        G_i = [R_c B_f; (p × R_c B_f + R_c B_m)/L] with R_c = [x, −y, −z] (MLS eq. 5.14)."""
+        inv_length = 1.0 / self.length
+        rows = _BASIS_ROWS[self.model]
+        columns = []
+        for a in alphas:
+            geo = self.surface.local(a)
+            p0, p1, p2 = geo.point.tolist()
+            (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = geo.frame.tolist()
+            axes = ((x0, x1, x2), (-y0, -y1, -y2), (-z0, -z1, -z2))
+            for r in rows:
+                if r < 3:                        # a force along axis r and its moment p × R_c e_r
+                    c0, c1, c2 = axes[r]
+                    columns.append((c0, c1, c2, (p1 * c2 - p2 * c1) * inv_length,
+                                    (p2 * c0 - p0 * c2) * inv_length, (p0 * c1 - p1 * c0) * inv_length))
+                else:                            # a moment about axis r − 3
+                    c0, c1, c2 = axes[r - 3]
+                    columns.append((0.0, 0.0, 0.0, c0 * inv_length, c1 * inv_length, c2 * inv_length))
+        return np.array(columns).T
 
     def numerical_partials(self, alphas):
         """Central-difference partials (the CallableQuality ones), for checks."""
@@ -187,33 +225,41 @@ class GraspMapQuality(CallableQuality):
 
     def _value_and_partials(self, alphas):
         alphas = _alphas(alphas)
-        contacts = grasp_contacts(self.surface, alphas, self.model)
-        grasp = Grasp(contacts)
-        G = grasp.grasp_map()
-        G[3:] /= self.length
+        G = self._grasp_map(alphas)
         U, s, Vt = np.linalg.svd(G, full_matrices=False)
-        u, v = U[:, -1], Vt[-1]
-        u_f, u_m = u[:3], u[3:] / self.length
-        B = MODELS[self.model].basis
-        Bf, Bm = B[:3], B[3:]
+        u = U[:, -1].tolist()
+        uf0, uf1, uf2 = u[:3]
+        um0, um1, um2 = (x / self.length for x in u[3:])
+        v = Vt[-1].tolist()
+        rows = _BASIS_ROWS[self.model]
         partials = []
-        for a, c, sl in zip(alphas, contacts, grasp.slices()):
+        offset = 0
+        for a in alphas:
             geo = self.surface.local(a)
-            E = geo.frame                                    # Gauss frame [x y z]
-            KM = geo.curvature @ geo.metric                  # [x y]ᵀ ∂z/∂α
-            TM = geo.torsion @ geo.metric                    # yᵀ ∂x/∂α
-            c_alpha = E[:, :2] @ geo.metric                  # [c_u c_v]
-            vf, vm = Bf @ v[sl], Bm @ v[sl]
-            # c.frame = [x, −y, −z] = E S, S = diag(1, −1, −1): ∂(E S)/∂α_j = E D_j S with D_j
-            # the skew coefficients of ∂[x y z]/∂α_j in [x y z] (Gauss-frame derivatives).
-            sf, sm = vf * _FLIP, vm * _FLIP
-            fR = c.frame @ vf                                # the contact's force R B_f v_i
+            # B_f v_i and B_m v_i, flipped by S = diag(1, −1, −1): c.frame = [x, −y, −z] = E S.
+            vi = [0.0] * 6
+            for r, value in zip(rows, v[offset:offset + len(rows)]):
+                vi[r] = value
+            offset += len(rows)
+            sf, sm = (vi[0], -vi[1], -vi[2]), (vi[3], -vi[4], -vi[5])
+            E = geo.frame.tolist()
+            (km00, km01), (km10, km11) = (geo.curvature @ geo.metric).tolist()    # [x y]ᵀ ∂z/∂α
+            tm = (geo.torsion @ geo.metric).tolist()                             # yᵀ ∂x/∂α
+            (m00, m01), (_, m11) = geo.metric.tolist()
+            p = geo.point.tolist()
+            x, y = [row[0] for row in E], [row[1] for row in E]
+            c_alpha = ([m00 * xi for xi in x],                                  # [c_u c_v] = [x y] M
+                       [m01 * xi + m11 * yi for xi, yi in zip(x, y)])
+            fR = _frame_apply(E, sf)                                             # R_c B_f v_i
             d = np.empty(2)
-            for j in range(2):
-                D = np.array([[0.0, -TM[j], KM[0, j]], [TM[j], 0.0, KM[1, j]], [-KM[0, j], -KM[1, j], 0.0]])
-                df = E @ (D @ sf)
-                dm = cross(c_alpha[:, j], fR) + cross(c.position, df) + E @ (D @ sm)
-                d[j] = u_f @ df + u_m @ dm
+            for j, (t, k0, k1) in enumerate(((tm[0], km00, km10), (tm[1], km01, km11))):
+                # ∂[x y z]/∂α_j = [x y z] D_j, D_j = [[0, −t, k0], [t, 0, k1], [−k0, −k1, 0]].
+                df = _frame_apply(E, _skew_apply(t, k0, k1, sf))
+                dE = _frame_apply(E, _skew_apply(t, k0, k1, sm))
+                c1, c2 = _cross(c_alpha[j], fR), _cross(p, df)
+                d[j] = (uf0 * df[0] + uf1 * df[1] + uf2 * df[2]
+                        + um0 * (c1[0] + c2[0] + dE[0]) + um1 * (c1[1] + c2[1] + dE[1])
+                        + um2 * (c1[2] + c2[2] + dE[2]))
             partials.append(d)
         return float(s[-1]), partials
 
@@ -227,3 +273,21 @@ class GraspMapQuality(CallableQuality):
     def value_and_gradient(self, alphas):
         f, partials = self._value_and_partials(alphas)
         return f, self._metric_gradient(_alphas(alphas), partials)
+
+
+#: The twist row of each column of a contact model's basis B_i (its columns are unit vectors).
+_BASIS_ROWS = {name: [int(np.argmax(col)) for col in model.basis.T] for name, model in MODELS.items()}
+
+
+def _frame_apply(E, w) -> tuple[float, float, float]:
+    """E w for a 3×3 nested list E and a 3-vector w."""
+    return tuple(r[0] * w[0] + r[1] * w[1] + r[2] * w[2] for r in E)
+
+
+def _skew_apply(t: float, k0: float, k1: float, w) -> tuple[float, float, float]:
+    """D w with D = [[0, −t, k0], [t, 0, k1], [−k0, −k1, 0]]."""
+    return -t * w[1] + k0 * w[2], t * w[0] + k1 * w[2], -k0 * w[0] - k1 * w[1]
+
+
+def _cross(a, b) -> tuple[float, float, float]:
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]

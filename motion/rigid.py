@@ -13,9 +13,8 @@ import numpy as np
 _EPS = 1e-12
 _I3 = np.eye(3)
 _I3.setflags(write=False)
-_E4 = np.array([0.0, 0.0, 0.0, 1.0])
-_ORTHO_TOL = 1e-6 + 1e-5 * _I3
-_ROW_TOL = 1e-8 + 1e-5 * _E4
+_DIAG_TOL = 1e-6 + 1e-5          # |c_i·c_i − 1| of a rotation's columns (np.allclose's atol + rtol)
+_ROW_TOL_1 = 1e-8 + 1e-5         # |g_44 − 1|
 
 
 def _vector(x, n: int, name: str) -> np.ndarray:
@@ -28,15 +27,23 @@ def _vector(x, n: int, name: str) -> np.ndarray:
 def check_pose(g, name: str = "g") -> np.ndarray:
     """Return g as a float 4×4 array after checking it is a homogeneous rigid transform."""
     a = np.asarray(g, dtype=float)
-    if a.shape != (4, 4) or not np.all(np.isfinite(a)):
+    if a.shape != (4, 4) or not np.isfinite(a).all():
         raise ValueError(f"{name} must be a finite 4x4 homogeneous matrix, got shape {a.shape}")
-    R = a[:3, :3]
+    (r00, r01, r02, _), (r10, r11, r12, _), (r20, r21, r22, _), (l0, l1, l2, l3) = a.tolist()
+    c0, c1, c2 = (r00, r10, r20), (r01, r11, r21), (r02, r12, r22)
     # The tolerances of np.allclose(RᵀR, I, atol=1e-6) and np.allclose(last row, e_4), in closed form.
-    if (np.abs(R.T @ R - _I3) > _ORTHO_TOL).any() or R[:, 0] @ cross(R[:, 1], R[:, 2]) < 0.0:
+    ortho = (abs(_dot3(c0, c0) - 1.0) <= _DIAG_TOL and abs(_dot3(c1, c1) - 1.0) <= _DIAG_TOL
+             and abs(_dot3(c2, c2) - 1.0) <= _DIAG_TOL and abs(_dot3(c0, c1)) <= 1e-6
+             and abs(_dot3(c0, c2)) <= 1e-6 and abs(_dot3(c1, c2)) <= 1e-6)
+    if not ortho or _dot3(c0, _cross3(c1, c2)) < 0.0:
         raise ValueError(f"{name} must have a rotation (orthonormal, det +1) in its upper-left block")
-    if (np.abs(a[3] - _E4) > _ROW_TOL).any():
+    if not (abs(l0) <= 1e-8 and abs(l1) <= 1e-8 and abs(l2) <= 1e-8 and abs(l3 - 1.0) <= _ROW_TOL_1):
         raise ValueError(f"{name} must have last row (0, 0, 0, 1)")
     return a
+
+
+def _dot3(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def cross(a, b) -> np.ndarray:
@@ -112,8 +119,9 @@ def _rodrigues_coefficients(w) -> tuple[float, np.ndarray, np.ndarray, float, fl
     W2 = W @ W
     if theta < 1e-8:
         return theta, W, W2, 1.0, 0.5, 1.0 / 6.0
-    s, c = math.sin(theta), math.cos(theta)
-    return theta, W, W2, s / theta, (1.0 - c) / theta**2, (theta - s) / theta**3
+    s, h = math.sin(theta), math.sin(0.5 * theta)
+    # 1 − cos θ = 2 sin²(θ/2): no cancellation for small θ (b multiplies ŵ, of size θ).
+    return theta, W, W2, s / theta, 2.0 * h * h / theta**2, (theta - s) / theta**3
 
 
 def _exp_so3(w) -> np.ndarray:
@@ -131,27 +139,29 @@ def log_so3(R) -> np.ndarray:
     R = np.asarray(R, dtype=float)
     if R.shape != (3, 3):
         raise ValueError(f"R must be 3x3, got shape {R.shape}")
-    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    theta = np.arccos(c)
+    return np.array(_log_so3(R.tolist()))
+
+
+def _log_so3(R) -> tuple[float, float, float]:
+    """:func:`log_so3` of a 3×3 nested list, in floats (internal)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    s0, s1, s2 = r21 - r12, r02 - r20, r10 - r01                    # vee(R − Rᵀ)
+    c = min(max((r00 + r11 + r22 - 1.0) / 2.0, -1.0), 1.0)
+    theta = math.acos(c)
     if theta < 1e-8:
-        return vee(R - R.T) / 2.0
-    if np.pi - theta < 1e-6:
+        return s0 / 2.0, s1 / 2.0, s2 / 2.0
+    if math.pi - theta < 1e-6:
         # Near π the skew part vanishes; take the axis from R + I = 2 w wᵀ.
-        B = (R + np.eye(3)) / 2.0
-        k = int(np.argmax(np.diag(B)))
-        axis = B[:, k] / np.sqrt(B[k, k])
+        B = [[(r + (i == j)) / 2.0 for j, r in enumerate(row)] for i, row in enumerate(R)]
+        k = max(range(3), key=lambda i: (B[i][i], -i))                # the first largest diagonal entry
+        scale = math.sqrt(B[k][k])
+        axis = [B[i][k] / scale for i in range(3)]
         # Fix the sign of the axis with the (small) skew part.
-        s = vee(R - R.T)
-        if axis @ s < 0.0:
-            axis = -axis
-        return theta * axis
-    return theta / (2.0 * np.sin(theta)) * vee(R - R.T)
-
-
-def _left_jacobian_so3(w: np.ndarray) -> np.ndarray:
-    """A(w) with p = A(w) v in e^{ξ̂} (MLS eq. 2.36, ω not unit)."""
-    _, W, W2, _, b, c = _rodrigues_coefficients(w)
-    return _I3 + b * W + c * W2
+        if axis[0] * s0 + axis[1] * s1 + axis[2] * s2 < 0.0:
+            axis = [-a for a in axis]
+        return theta * axis[0], theta * axis[1], theta * axis[2]
+    f = theta / (2.0 * math.sin(theta))
+    return f * s0, f * s1, f * s2
 
 
 def _exp_se3(xi) -> np.ndarray:
@@ -174,9 +184,29 @@ def log_se3(g) -> np.ndarray:
     g = np.asarray(g, dtype=float)
     if g.shape != (4, 4):
         raise ValueError(f"g must be 4x4, got shape {g.shape}")
-    w = log_so3(g[:3, :3])
-    v = np.linalg.solve(_left_jacobian_so3(w), g[:3, 3])
-    return np.concatenate([v, w])
+    return _log_se3(g)
+
+
+def _log_se3(g: np.ndarray) -> np.ndarray:
+    """:func:`log_se3` of a float 4×4 array (internal): ξ = (A(w)⁻¹ p, w) with the closed form
+    A(w)⁻¹ = I − ŵ/2 + β ŵ², β = (1 − (θ/2) cot(θ/2))/θ², θ = |w| ≤ π (MLS eq. 2.36's A)."""
+    rows = g.tolist()
+    w0, w1, w2 = w = _log_so3([r[:3] for r in rows[:3]])
+    p0, p1, p2 = rows[0][3], rows[1][3], rows[2][3]
+    t2 = w0 * w0 + w1 * w1 + w2 * w2
+    if t2 < 1e-4:
+        beta = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0   # its series (θ < 0.01): no cancellation
+    else:
+        half = 0.5 * math.sqrt(t2)
+        beta = (1.0 - half * math.cos(half) / math.sin(half)) / t2
+    wp = _cross3(w, (p0, p1, p2))                        # ŵ p
+    wwp = _cross3(w, wp)                                 # ŵ² p
+    return np.array([p0 - 0.5 * wp[0] + beta * wwp[0], p1 - 0.5 * wp[1] + beta * wwp[1],
+                     p2 - 0.5 * wp[2] + beta * wwp[2], w0, w1, w2])
+
+
+def _cross3(a, b) -> tuple[float, float, float]:
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
 
 
 def adjoint(g) -> np.ndarray:
