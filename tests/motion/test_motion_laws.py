@@ -195,3 +195,26 @@ def test_measured_slip_matches_material_points_and_is_second_order_in_dt():
     s2.dt = dt / 2
     ratio = r.slip.max() / simulate(s2).slip.max()
     assert 3.0 < ratio < 5.0
+
+
+def test_individual_law_minimum_norm_is_the_pseudo_inverse_solution():
+    """Eq. (4)'s minimum-norm resolutions equal pinv's solution (definition of the minimum
+    norm), for well-conditioned, rank-deficient and non-square systems."""
+    from motion.contact_kinematics import wrench_basis
+    from motion.coordinated import individual_fingertip_twist
+    from motion.rigid import adjoint, exp_se3
+
+    rng = np.random.default_rng(3)
+    Ad = adjoint(exp_se3(np.concatenate([0.05 * rng.normal(size=3), rng.normal(size=3)])))
+    a = rng.normal(size=6)
+    J3 = rng.normal(size=(6, 3))
+    singular = J3.copy()
+    singular[:, 2] = singular[:, 0] + singular[:, 1]          # rank 2
+    for model in ("fp", "pcwf", "sf"):
+        B = wrench_basis(model)
+        rhs = B.T @ a
+        V = individual_fingertip_twist(B, Ad, a, "fingertip")
+        np.testing.assert_allclose(V, np.linalg.pinv(B.T @ Ad) @ rhs, atol=1e-12)
+        for J in (J3, singular, rng.normal(size=(6, 6)), rng.normal(size=(6, 2))):
+            V = individual_fingertip_twist(B, Ad, a, "joint", J)
+            np.testing.assert_allclose(V, J @ np.linalg.pinv(B.T @ Ad @ J) @ rhs, atol=1e-10)
