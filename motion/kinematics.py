@@ -9,7 +9,7 @@ from typing import Sequence
 
 import numpy as np
 
-from motion.rigid import _exp_se3, adjoint, check_pose, inverse, log_se3
+from motion.rigid import _adjoint_apply, _adjoint_inverse_rp, _exp_se3, check_pose, inverse, log_se3
 
 
 def revolute_twist(axis, point) -> np.ndarray:
@@ -70,10 +70,7 @@ class SerialChain:
         g = np.eye(4)
         J = np.empty((6, self.n))
         for j, (xi, q) in enumerate(zip(self.twists, theta)):
-            if j:
-                J[:, j] = adjoint(g) @ xi
-            else:
-                J[:, 0] = xi
+            J[:, j] = _adjoint_apply(g, xi) if j else xi
             g = g @ _exp_se3(xi * q)
         return g @ self.home, J
 
@@ -84,7 +81,7 @@ class SerialChain:
     def forward_and_body_jacobian(self, theta) -> tuple[np.ndarray, np.ndarray]:
         """(g_pf(θ), J^b(θ)) from one pass over the joints (the exponentials are shared)."""
         g, Js = self._forward_and_spatial_jacobian(self.joint_vector(theta))
-        return g, adjoint(inverse(g)) @ Js
+        return g, _adjoint_inverse_rp(g[:3, :3], g[:3, 3]) @ Js
 
     def body_jacobian(self, theta) -> np.ndarray:
         """J^b = Ad_{g_pf(θ)⁻¹} J^s (MLS eq. 3.56): V^b_pf = J^b θ̇."""
