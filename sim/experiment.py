@@ -51,12 +51,9 @@ def force_methods() -> tuple[str, ...]:
 #: ``bhm``), as issue 5 asks for the three-finger hand.
 DEFAULT_METHOD = "bhm"
 
-#: Options of a force method in the loop.  ``bhm``'s default stop, ‖D‖_F ≤ 1e-9 (absolute),
-#: is below what its Armijo line search can resolve on these grasps once the contacts
-#: are near antipodal: warm-started at the previous optimum it then ends in "step size
-#: underflow at ‖D‖_F ≈ 1e-9 … 1e-8" and the loop would abort (λ ≥ 0.3 in Section 5;
-#: docs/simulation.md).  1e-7 is far below the forces' sensing and tracking errors.
-METHOD_OPTIONS = {"bhm": {"tol": 1e-7}}
+#: Options of a force method in the loop (none: every method runs at its defaults;
+#: ``bhm`` reports a warm start it cannot improve in floating point as optimal).
+METHOD_OPTIONS: dict[str, dict] = {}
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,30 @@ STEP_RULES = ("bb", "doubling")
 #: Armijo constant of both line searches (notes §4), and the smallest step tried.
 ARMIJO = 1e-4
 MIN_STEP = 1e-14
+#: ‖D‖ relative to ‖∇Φ‖ (same metric) at which the flow's decrease is at round-off: √ε.
+ROUNDOFF_STATIONARY = math.sqrt(np.finfo(float).eps)
+#: The largest ‖D‖/‖∇Φ‖ still called round-off when the computed direction does not descend.
+ROUNDOFF_NO_DESCENT = 1e-6
+
+
+def roundoff_stationary(g, d, norm2: float, metric) -> tuple[bool, float]:
+    """(stationary to working precision, r = ‖D‖/‖∇Φ‖) for the flow's u-direction d.
+
+    In exact arithmetic d = −R∇Φ satisfies ∇Φᵀd = −‖D‖² (R M R = R), and the Armijo
+    decrease α‖D‖² is resolvable while it dominates the round-off of ∇Φᵀd, of order
+    ε κ ‖∇Φ‖². So the iterate is optimal to working precision when the relative
+    stationarity r = ‖D‖_M / ‖∇Φ‖_{M⁻¹} (both the Frobenius norm of eq. 18) is ≤ √ε, or
+    when the computed direction is no longer a descent direction, ∇Φᵀd > −‖D‖²/2 (its
+    round-off error is then as large as the projected gradient itself), with r ≤ 1e-6.
+    """
+    g = np.asarray(g, dtype=float).reshape(-1)
+    d = np.asarray(d, dtype=float).reshape(-1)
+    full = float(g @ (g / np.asarray(metric).reshape(-1)))
+    r = math.sqrt(norm2 / full) if full > 0.0 else 0.0
+    no_descent = float(g @ d) > -0.5 * norm2 and r <= ROUNDOFF_NO_DESCENT
+    return r <= ROUNDOFF_STATIONARY or no_descent, r
+
+
 
 class GraspData:
     """Per-grasp data: the structure, G in u-coordinates with dependent rows dropped, and the KKT layout.
@@ -314,7 +338,9 @@ def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, step_rul
     y = D_{k−1} − D_k, Frobenius metric) for ``step_rule="bb"``, or twice the previous
     step for ``"doubling"`` (notes §4); it then halves until P + αD ≻ 0 and
     Φ(P + αD) ≤ Φ(P) − 10⁻⁴ α ‖D‖²_F, so every step keeps P ≻ 0 and decreases Φ.
-    Stops when ‖D‖_F ≤ tol.
+    Stops when ‖D‖_F ≤ tol, or, when the step underflows because no decrease is left to
+    resolve, with "optimal" if the point is stationary to working precision
+    (:func:`roundoff_stationary`) and "error" otherwise.
     """
     struct = data.struct
     k = struct.k
@@ -354,7 +380,17 @@ def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, step_rul
                 break
             alpha *= 0.5
             if alpha < MIN_STEP:
-                return u, phi, "error", f"step size underflow at ‖D‖_F = {math.sqrt(norm2):.3g}", iteration
+                # No resolvable decrease left: optimal if that is round-off (see roundoff_stationary).
+                if projection == "reduced":
+                    gradient = g
+                else:
+                    gradient, _ = obj.derivatives(u, state, hessian=False)
+                stationary, r = roundoff_stationary(gradient, d, norm2, metric)
+                if stationary:
+                    message = f"‖D‖_F = {math.sqrt(norm2):.2e}, at round-off (‖D‖/‖∇Φ‖ = {r:.1e})"
+                    return u, phi, "optimal", message, iteration - 1
+                message = f"step size underflow at ‖D‖_F = {math.sqrt(norm2):.3g} (‖D‖/‖∇Φ‖ = {r:.1e})"
+                return u, phi, "error", message, iteration
         u, state = trial, trial_state
         phi = obj.value_at(u, state)
         if history is not None:
