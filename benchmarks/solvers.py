@@ -7,7 +7,14 @@ start) and, for methods that use one, warm-started from the previous wrench's
 solution, as a controller would. Per cell it records the median and quartiles of
 ``solve_time``, the median iterations, the worst residual ‖Gx − w‖ and cone violation
 of the successful solves, and the relative objective gap to a tight-tolerance
-reference of the same objective (:data:`REFERENCES`).
+reference of the same objective (:data:`REFERENCES`), solved by a different method
+than the headline one (``bhm`` is checked against the SDP, not against bhm-newton).
+References are solved lazily, once per grasp and wrench actually sampled, and cached.
+
+Every variant must solve every instance (they are all force-closure grasps with a
+feasible load) except the backends of :data:`KNOWN_FLAKY`, each with its reason;
+:func:`failures` says what a record violates and :func:`never_solved` which allowlisted
+variant solved nothing in a whole run.
 
 Slow variants are capped: once a variant's median solve time exceeds
 ``Settings.cap_s`` at some k, larger k are skipped for it and listed as capped (as is a
@@ -30,7 +37,26 @@ from grasp_forces import CHECK_TOL, Grasp, MethodInfo, available_methods, solve
 REFERENCES = {
     "min_normal": ("socp", {"tol": 1e-12, "max_iter": 500}),
     "min_norm": ("socp", {"tol": 1e-12, "max_iter": 500}),
-    "bhm": ("bhm-newton", {"tol": 1e-12}),
+    # Independent of bhm/bhm-newton: the SDP of Φ by Clarabel. tol passed explicitly (sdp's default may
+    # change): at 1e-12 Clarabel ends optimal_inaccurate on every grasp tried, at 1e-10 on none (k = 2–32,
+    # agreeing with bhm-newton at tol 1e-12 to ≤ 1.2e-10 relative); 20–400 ms a solve.
+    "bhm": ("sdp", {"solver": "CLARABEL", "tol": 1e-10, "max_iter": 500}),
+}
+#: Variants allowed to fail some solves of these force-closure instances, and why:
+#: (label, objective or None for all) → reason. Their successful solves are still checked, and
+#: each must solve something in a run (:func:`never_solved`). Every other variant must solve all.
+KNOWN_FLAKY = {
+    ("qp/osqp", "min_norm"): "first-order OSQP stops at max_iter or inaccurate on badly conditioned SF pyramids "
+                             "(docs/grasp_forces.md, 'qp tolerances')",
+    ("qp/proxqp", "min_norm"): "ProxQP reports PROXQP_PRIMAL_INFEASIBLE on some feasible SF pyramids",
+    ("qp/ecos", "min_norm"): "ECOS through qpsolvers ends 'inaccurate results' (exit 10) or OUTCONE (-3) on some "
+                             "SF pyramids",
+    ("qp/highs", "min_norm"): "HiGHS' QP fails a few SF pyramids (1/10 of a full-run cell)",
+    ("socp/cvxpy-ecos", "min_norm"): "ECOS ends min_norm optimal_inaccurate on some grasps (9–17 of the 120 test "
+                                     "problems at tol 1e-9, docs/grasp_forces.md), which is not accepted",
+    ("sdp/clarabel", "min_normal"): "Clarabel through cvxpy ends the Σ f_n SDP optimal_inaccurate on some grasps at "
+                                    "sdp's default tol 1e-9 (none at 1e-8); remove once sdp solves them all",
+    ("sdp/scs", None): "first-order SCS misses its tolerances (optimal_inaccurate) on most SDPs",
 }
 #: The projections of the BHM gradient flow.
 PROJECTIONS = ("direct", "block", "reduced")
@@ -134,6 +160,11 @@ def variants(methods: tuple[str, ...] | None = None) -> list[Variant]:
     return out
 
 
+def flaky_reason(record: dict) -> str | None:
+    """Why the record's variant is allowed to fail some solves (:data:`KNOWN_FLAKY`); None if it is not."""
+    return KNOWN_FLAKY.get((record["label"], record["objective"])) or KNOWN_FLAKY.get((record["label"], None))
+
+
 def _reference_value(grasp: Grasp, wrench: np.ndarray, method: str, objective: str, options: dict) -> float:
     """The reference objective value, NaN when the reference solve fails or raises."""
     try:
@@ -151,7 +182,7 @@ class Instances:
     model: str
     grasps: list[Grasp]
     wrenches: list[np.ndarray]
-    references: dict[str, np.ndarray] = field(default_factory=dict)
+    references: dict[tuple[str, int, int], float] = field(default_factory=dict)
 
     @classmethod
     def draw(cls, k: int, model: str, settings: Settings) -> "Instances":
@@ -159,17 +190,15 @@ class Instances:
         grasps = [random_grasp(rng, k, model) for _ in range(settings.grasps)]
         return cls(k, model, grasps, [wrench_sequence(rng, settings.wrenches) for _ in grasps])
 
-    def reference(self, objective: str) -> np.ndarray:
-        """grasps × wrenches reference objective values (NaN where no reference exists or it failed)."""
-        if objective not in self.references:
-            values = np.full((len(self.grasps), len(self.wrenches[0])), math.nan)
+    def reference(self, objective: str, g: int, j: int) -> float:
+        """The reference objective of grasp g's wrench j, solved on first use and cached (NaN where no
+        reference method is installed or its solve failed: a failure of the records that need it)."""
+        key = (objective, g, j)
+        if key not in self.references:
             method, options = REFERENCES.get(objective, (None, {}))
-            if method in available_methods():
-                for g, (grasp, ws) in enumerate(zip(self.grasps, self.wrenches)):
-                    for j, w in enumerate(ws):
-                        values[g, j] = _reference_value(grasp, w, method, objective, options)
-            self.references[objective] = values
-        return self.references[objective]
+            self.references[key] = (_reference_value(self.grasps[g], self.wrenches[g][j], method, objective, options)
+                                    if method in available_methods() else math.nan)
+        return self.references[key]
 
 
 @dataclass
@@ -183,6 +212,7 @@ class Samples:
     cone_violation: list[float] = field(default_factory=list)
     gap: list[float] = field(default_factory=list)
     success: list[bool] = field(default_factory=list)
+    reference_failed: int = 0
 
     def add(self, sol, reference: float, wrench: np.ndarray) -> None:
         """One solve; ``residual_rel`` and the cone violation relative to 1 + ‖w‖, the library's scale."""
@@ -194,7 +224,10 @@ class Samples:
             self.residual.append(sol.residual)
             self.residual_rel.append(sol.residual / scale)
             self.cone_violation.append(max(0.0, -sol.cone_margin) / scale)
-            self.gap.append((sol.objective - reference) / abs(reference) if reference else math.nan)
+            if math.isfinite(reference) and reference:
+                self.gap.append((sol.objective - reference) / abs(reference))
+            else:
+                self.reference_failed += 1
 
 
 def _too_large(variant: Variant, instances: Instances, settings: Settings) -> bool:
@@ -213,7 +246,6 @@ def measure(variant: Variant, instances: Instances, settings: Settings) -> tuple
     grasp within each, cold and warm-started from that grasp's previous solution. Sampling
     stops once ``cell_s`` of solve time is spent and ``min_samples`` cold solves are taken.
     """
-    reference = instances.reference(variant.objective)
     cold, warm = Samples(), (Samples() if variant.warm_start else None)
     kwargs = variant.kwargs
     previous: dict[int, object] = {}
@@ -226,11 +258,12 @@ def measure(variant: Variant, instances: Instances, settings: Settings) -> tuple
                     previous[g] = solve(grasp, ws[0], variant.method, variant.objective, **kwargs)
                     spent += previous[g].solve_time
                 sol = solve(grasp, ws[j], variant.method, variant.objective, **kwargs)
-                cold.add(sol, reference[g, j], ws[j])
+                reference = instances.reference(variant.objective, g, j)
+                cold.add(sol, reference, ws[j])
                 spent += sol.solve_time
                 if warm is not None:
                     sol = solve(grasp, ws[j], variant.method, variant.objective, warm_start=previous[g], **kwargs)
-                    warm.add(sol, reference[g, j], ws[j])
+                    warm.add(sol, reference, ws[j])
                     previous[g] = sol
                     spent += sol.solve_time
                 if spent > settings.cell_s and len(cold.time) >= settings.min_samples:
@@ -269,6 +302,7 @@ def record(variant: Variant, instances: Instances, samples: Samples, warm: bool)
         "objective_gap": float(np.median(samples.gap)) if gaps else math.nan,
         "objective_gap_max": _max(gaps),
         "reference": REFERENCES.get(variant.objective, (None,))[0],
+        "reference_failed": samples.reference_failed,
     }
 
 
@@ -334,22 +368,43 @@ def gap_tolerance(record: dict) -> float:
     return 1e-2 if "scs" in record["backend"] else 1e-4
 
 
-def accuracy_ok(record: dict) -> bool:
-    """The accuracy fields of a record within the library's tolerances (for the smoke test and the docs).
+def failures(record: dict) -> list[str]:
+    """What a record violates (empty: it passes; for the smoke test and the docs).
 
-    Relative residual and cone violation ≤ CHECK_TOL; an exact-cone method's largest
-    |gap| ≤ :func:`gap_tolerance`; a pyramid method's gaps ≥ −1e-6 (an inner pyramid cannot beat the
-    exact cone: its gap is the cost of the approximation, not a solver error). A record
-    without a successful solve has no accuracy to check.
+    - every solve succeeded (success_rate == 1; NaN is a failure), unless the variant is in
+      :data:`KNOWN_FLAKY`;
+    - relative residual and cone violation of the successful solves ≤ CHECK_TOL;
+    - the reference solved every instance the variant solved (a failing reference is a failure);
+    - an exact-cone method's largest |gap| ≤ :func:`gap_tolerance`; a pyramid method's gaps
+      ≥ −1e-6 (an inner pyramid cannot beat the exact cone: its gap is the cost of the
+      approximation, not a solver error).
     """
-    if not record["success_rate"] > 0:
-        return True
+    out = []
+    rate = record["success_rate"]
+    if not rate == 1 and not (math.isfinite(rate) and flaky_reason(record)):
+        out.append(f"success {rate:.0%}" if math.isfinite(rate) else "no solve")
+    if not rate > 0:
+        return out
     if not (record["residual_rel"] <= CHECK_TOL and record["cone_violation"] <= CHECK_TOL):
-        return False
-    if record["reference"] is None:
-        return True
-    if not math.isfinite(record["objective_gap_max"]):  # the reference itself failed
-        return True
-    if record["exact_cone"]:
-        return record["objective_gap_max"] <= gap_tolerance(record)
-    return record["objective_gap"] >= -1e-6
+        out.append("residual or cone violation > CHECK_TOL")
+    if record["reference"] is None or record.get("reference_failed", 0):
+        out.append(f"reference {record['reference']} failed")
+    elif record["exact_cone"]:
+        if not record["objective_gap_max"] <= gap_tolerance(record):
+            out.append(f"gap {record['objective_gap_max']:.1e} > {gap_tolerance(record):.0e}")
+    elif not record["objective_gap"] >= -1e-6:
+        out.append(f"pyramid gap {record['objective_gap']:.1e} < -1e-6")
+    return out
+
+
+def accuracy_ok(record: dict) -> bool:
+    """No :func:`failures`."""
+    return not failures(record)
+
+
+def never_solved(records: list[dict]) -> list[str]:
+    """The variants (label · objective) that solved nothing in any record: broken, not flaky, even if allowlisted."""
+    rates: dict[str, list[float]] = {}
+    for r in records:
+        rates.setdefault(f"{r['label']} · {r['objective']}", []).append(r["success_rate"])
+    return [name for name, values in rates.items() if not any(v > 0 for v in values)]

@@ -8,7 +8,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from benchmarks.report import format_time, growth_exponent, loglog_plot, markdown_table, write_csv, write_json
-from benchmarks.solvers import Result, accuracy_ok
+from benchmarks.solvers import KNOWN_FLAKY, Result, failures, flaky_reason, never_solved
 
 #: The baseline of every ratio: the Clarabel-direct socp path, cold, at the same (k, model).
 BASELINE = ("socp/clarabel", "min_normal", False)
@@ -39,13 +39,22 @@ def time_table(result: Result, model: str) -> str:
         for k in ks:
             record = cells.get((key, model, k))
             if record is not None:
-                row.append(format_time(record["median_time_s"]) + ("" if record["success_rate"] == 1 else
-                                                                   f" ({record['success_rate']:.0%} ok)"))
+                row.append(format_time(record["median_time_s"]) + _mark(record))
             else:
                 cap = capped.get(key[:2])
                 row.append("capped" if cap is not None and k >= cap else "–")
         rows.append(row)
     return markdown_table(["variant", *[f"k={k}" for k in ks]], rows)
+
+
+def _mark(record: dict) -> str:
+    """"" for a passing cell; "(x % ok, allowlisted)" for a known-flaky one; "**FAIL: …**" otherwise."""
+    problems = failures(record)
+    if problems:
+        return " **FAIL: " + "; ".join(problems) + "**"
+    if record["success_rate"] < 1:
+        return f" ({record['success_rate']:.0%} ok, allowlisted)"
+    return ""
 
 
 def _series(result: Result, key: tuple, model: str) -> tuple[list[int], list[float]]:
@@ -67,6 +76,28 @@ def _worst(records: list[dict], field: str) -> float:
     return max(values) if values else math.nan
 
 
+def _verdict(records: list[dict]) -> str:
+    """"yes", "yes (allowlisted: worst x % ok)", or "**FAIL** (k=…, model: what)" per failing cell."""
+    bad = [f"k={r['k']} {r['model']}: {'; '.join(failures(r))}" for r in records if failures(r)]
+    if not any(r["success_rate"] > 0 for r in records):
+        bad.insert(0, "solved nothing")
+    if bad:
+        return "**FAIL** (" + ", ".join(bad) + ")"
+    worst = min(r["success_rate"] for r in records)
+    return "yes" if worst == 1 else f"yes (allowlisted: worst {worst:.0%} ok)"
+
+
+def allowlist_table(result: Result) -> str:
+    """The known-flaky variants of this run, their worst success rate, and why they may fail."""
+    rows = []
+    for (label, objective), reason in KNOWN_FLAKY.items():
+        records = [r for r in result.records if r["label"] == label and objective in (None, r["objective"])]
+        if records:
+            rows.append([label + " · " + (objective or "every objective"),
+                         f"{min(r['success_rate'] for r in records):.0%}", reason])
+    return markdown_table(["variant", "worst success this run", "why it may fail"], rows) if rows else "None ran."
+
+
 def summary_table(result: Result) -> str:
     """Per variant: growth exponents, speed relative to socp/clarabel for k ≤ 10, and its worst accuracy."""
     keys = list(dict.fromkeys(_key(r) for r in result.records))
@@ -84,11 +115,11 @@ def summary_table(result: Result) -> str:
             f"{_worst(records, 'cone_violation'):.1e}",
             f"{_worst(records, 'objective_gap_max'):.1e}",
             f"{iterations[len(iterations) // 2]:.0f}" if iterations and iterations[-1] > 0 else "–",
-            "yes" if all(accuracy_ok(r) for r in records) else "no",
+            _verdict(records),
         ])
     header = ["variant", *[f"exponent {m}" for m in models], *[f"speed vs socp/clarabel, {m}, k≤10" for m in models],
               "worst success", "max residual/(1+‖w‖)", "max cone viol./(1+‖w‖)", "max abs gap", "median it.",
-              "accuracy ok (gap ≤ 1e-4, SCS 1e-2)"]
+              "check (all solved unless allowlisted; gap ≤ 1e-4, SCS 1e-2)"]
     return markdown_table(header, rows)
 
 
@@ -99,7 +130,11 @@ def capped_table(result: Result) -> str:
 
 def markdown(result: Result, machine: str) -> str:
     """The whole report: machine, per-model time tables, the summary and the capped variants."""
+    broken = never_solved(result.records)
     parts = [f"Machine: {machine}", "", "### Summary", "", summary_table(result)]
+    if broken:
+        parts += ["", "**Solved nothing (broken, not flaky): " + ", ".join(broken) + "**"]
+    parts += ["", "### Allowed to fail some solves (benchmarks.solvers.KNOWN_FLAKY)", "", allowlist_table(result)]
     for model in result.settings.models:
         parts += ["", f"### Median solve time, {model}", "", time_table(result, model)]
     parts += ["", "### Capped", "", capped_table(result)]

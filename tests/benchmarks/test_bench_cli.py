@@ -5,11 +5,13 @@ No timing is asserted: timings on a shared machine are the benchmark's output, n
 
 import csv
 import json
+import math
 
 import pytest
 
 from benchmarks.loop import tick_ok
-from benchmarks.solvers import accuracy_ok
+from benchmarks.solvers import KNOWN_FLAKY, REFERENCES, failures, never_solved
+from benchmarks.solvers_report import _mark
 from cosam.cli import main
 from grasp_forces import available_methods
 
@@ -39,10 +41,43 @@ def test_bench_solvers(capsys, tmp_path):
     records = _outputs(tmp_path, "solvers")
     for record in records:
         assert {"method", "k", "model", "median_time_s", "residual", "cone_violation", "warm"} <= set(record)
-        assert accuracy_ok(record), record
+        assert not failures(record), (failures(record), record)
+        assert record["success_rate"] == 1 or (record["label"], record["objective"]) in KNOWN_FLAKY \
+            or (record["label"], None) in KNOWN_FLAKY, record
+    assert not never_solved(records)  # an allowlisted backend must still solve something
     assert {r["method"] for r in records} == set(available_methods())  # every registered method ran
     assert any(r["warm"] for r in records) and {r["model"] for r in records} == {"pcwf", "sf"}
     assert (tmp_path / "solvers_time_sf.png").stat().st_size > 1000
+
+
+def _record(**changes) -> dict:
+    base = {"label": "socp/clarabel", "backend": "clarabel", "objective": "min_normal", "exact_cone": True,
+            "success_rate": 1.0, "residual_rel": 1e-14, "cone_violation": 0.0, "reference": "socp",
+            "reference_failed": 0, "objective_gap": 1e-10, "objective_gap_max": 1e-10, "k": 3, "model": "sf"}
+    return base | changes
+
+
+@pytest.mark.parametrize("changes, problem", [
+    ({"success_rate": 0.0}, "success 0%"),  # a backend failing every solve
+    ({"success_rate": 0.5}, "success 50%"),
+    ({"success_rate": math.nan}, "no solve"),
+    ({"reference_failed": 2, "objective_gap_max": math.nan}, "reference socp failed"),  # a failing reference
+    ({"objective_gap_max": 1e-3}, "gap"),
+    ({"label": "qp/osqp", "success_rate": math.nan, "objective": "min_norm"}, "no solve"),  # NaN even if flaky
+])
+def test_failures_catch_broken_backends(changes, problem):
+    record = _record(**changes)
+    assert any(problem in f for f in failures(record)), failures(record)
+    assert "**FAIL" in _mark(record)
+
+
+def test_failures_allowlist():
+    flaky = _record(label="socp/cvxpy-ecos", objective="min_norm", success_rate=0.25)
+    assert not failures(flaky) and "allowlisted" in _mark(flaky)
+    assert never_solved([flaky | {"success_rate": 0.0}, flaky | {"k": 4, "success_rate": 0.0}]) == \
+        ["socp/cvxpy-ecos · min_norm"]
+    assert not failures(_record(label="sdp/scs", objective="bhm", success_rate=0.5))
+    assert REFERENCES["bhm"][0] not in ("bhm", "bhm-newton") and "tol" in REFERENCES["bhm"][1]  # independent
 
 
 def test_bench_projection(capsys, tmp_path):
