@@ -48,29 +48,51 @@ def interior(struct: Structure, u: np.ndarray, f_max):
     return rows, s_list, q_list, slack
 
 
-def _weight_matrix(value, n: int, name: str) -> np.ndarray:
-    """W as an n × n symmetric positive-definite matrix (None → I, a positive scalar → c I)."""
-    if value is None:
-        return np.eye(n)
+def _weight_matrix(value, n: int, name: str, n_contact: int | None = None) -> np.ndarray:
+    """W as an n × n symmetric matrix (None → I, a positive scalar → c I).
+
+    ``n_contact`` given (W_p): the f_max blocks after the first ``n_contact`` rows get
+    weight 0 under None and a scalar, so they act as the barrier w_s/s only (docs/bhm.md,
+    "Normal-force limits"); a matrix is taken as given and must be positive
+    semidefinite with positive-definite contact blocks. Without it (W_i): positive definite.
+    """
+    if value is None or np.ndim(value) == 0:
+        scale = 1.0
+        if value is not None:
+            W = finite_array(value, name)
+            if not W > 0:
+                raise ValueError(f"{name}: a scalar weight must be positive, got {float(W)!r}")
+            scale = float(W)
+        diagonal = np.full(n, scale)
+        if n_contact is not None:
+            diagonal[n_contact:] = 0.0
+        return np.diag(diagonal)
     W = finite_array(value, name)
-    if W.ndim == 0:
-        if not W > 0:
-            raise ValueError(f"{name}: a scalar weight must be positive, got {float(W)!r}")
-        return float(W) * np.eye(n)
     if W.shape != (n, n):
         raise ValueError(f"{name}: expected a scalar or an ({n}, {n}) matrix (n = size of P), got shape {W.shape}")
-    if not np.allclose(W, W.T, rtol=0.0, atol=1e-12 * (1.0 + np.abs(W).max())):
+    atol = 1e-12 * (1.0 + np.abs(W).max())
+    if not np.allclose(W, W.T, rtol=0.0, atol=atol):
         raise ValueError(f"{name}: must be symmetric")
-    if np.linalg.eigvalsh(W).min() <= 0.0:
-        raise ValueError(f"{name}: must be positive definite")
+    if n_contact is None or n_contact == n:
+        if np.linalg.eigvalsh(W).min() <= 0.0:
+            raise ValueError(f"{name}: must be positive definite")
+    elif np.linalg.eigvalsh(W).min() < -atol or np.linalg.eigvalsh(W[:n_contact, :n_contact]).min() <= 0.0:
+        raise ValueError(f"{name}: must be positive semidefinite, and positive definite on the contact blocks")
     return W
 
 
 class Weights:
-    """W_p and W_i (eq. 17) split into the diagonal blocks of P."""
+    """W_p and W_i (eq. 17) split into the diagonal blocks of P.
+
+    Defaults: W_p = I on the contact blocks and 0 on the f_max blocks, W_i = I. A weight
+    p_s > 0 on a slack block s = f_max − f_n would add p_s (f_max − f_n) to tr(W_p P),
+    a reward for larger normal forces that moves the optimum however far away the limit
+    is; with p_s = 0 the slack block is the barrier w_s/s only.
+    """
 
     def __init__(self, struct: Structure, W_p=None, W_i=None):
-        self.W_p = _weight_matrix(W_p, struct.n, "W_p")
+        n_contact = int(struct.p_offsets[struct.k])
+        self.W_p = _weight_matrix(W_p, struct.n, "W_p", n_contact)
         self.W_i = _weight_matrix(W_i, struct.n, "W_i")
         bounds = list(zip(struct.p_offsets[:-1], struct.p_offsets[1:]))
         self.p_blocks = [self.W_p[a:b, a:b] for a, b in bounds]

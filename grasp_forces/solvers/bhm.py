@@ -42,8 +42,6 @@ ARMIJO = 1e-4
 MIN_STEP = 1e-14
 #: ‖D‖ relative to ‖∇Φ‖ (same metric) at which the flow's decrease is at round-off: √ε.
 ROUNDOFF_STATIONARY = math.sqrt(np.finfo(float).eps)
-#: The largest ‖D‖/‖∇Φ‖ still called round-off when the computed direction does not descend.
-ROUNDOFF_NO_DESCENT = 1e-6
 
 
 def roundoff_stationary(g, d, norm2: float, metric) -> tuple[bool, float]:
@@ -52,16 +50,15 @@ def roundoff_stationary(g, d, norm2: float, metric) -> tuple[bool, float]:
     In exact arithmetic d = −R∇Φ satisfies ∇Φᵀd = −‖D‖² (R M R = R), and the Armijo
     decrease α‖D‖² is resolvable while it dominates the round-off of ∇Φᵀd, of order
     ε κ ‖∇Φ‖². So the iterate is optimal to working precision when the relative
-    stationarity r = ‖D‖_M / ‖∇Φ‖_{M⁻¹} (both the Frobenius norm of eq. 18) is ≤ √ε, or
-    when the computed direction is no longer a descent direction, ∇Φᵀd > −‖D‖²/2 (its
-    round-off error is then as large as the projected gradient itself), with r ≤ 1e-6.
+    stationarity r = ‖D‖_M / ‖∇Φ‖_{M⁻¹} (both the Frobenius norm of eq. 18) is ≤ √ε.
+    Nothing looser: the sim's near-antipodal case (tests/grasp_forces/
+    test_gf_bhm_roundoff.py) stops at r = 4.3e-9, and a direction that merely fails to
+    descend with a larger r is reported as an error, not as an optimum.
     """
     g = np.asarray(g, dtype=float).reshape(-1)
-    d = np.asarray(d, dtype=float).reshape(-1)
     full = float(g @ (g / np.asarray(metric).reshape(-1)))
     r = math.sqrt(norm2 / full) if full > 0.0 else 0.0
-    no_descent = float(g @ d) > -0.5 * norm2 and r <= ROUNDOFF_NO_DESCENT
-    return r <= ROUNDOFF_STATIONARY or no_descent, r
+    return r <= ROUNDOFF_STATIONARY, r
 
 
 
@@ -331,7 +328,9 @@ def newton(data: GraspData, obj, u: np.ndarray, state, w_r: np.ndarray, tol: flo
     return u, obj.value_at(u, state), "max_iter", f"no convergence in {max_iter} Newton iterations", max_iter
 
 
-def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, step_rule: str, tol: float, max_iter: int, history):
+def gradient_flow(
+    data: GraspData, obj, u: np.ndarray, projection: str, step_rule: str, tol: float, max_iter: int, history, info=None
+):
     """The discrete flow (21): P ← P + α D, D = unvec(Q vec(P⁻¹W_iP⁻¹ − W_p)).
 
     The trial α is the Barzilai–Borwein step ⟨s, s⟩/⟨s, y⟩ (s = P_k − P_{k−1},
@@ -340,7 +339,8 @@ def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, step_rul
     Φ(P + αD) ≤ Φ(P) − 10⁻⁴ α ‖D‖²_F, so every step keeps P ≻ 0 and decreases Φ.
     Stops when ‖D‖_F ≤ tol, or, when the step underflows because no decrease is left to
     resolve, with "optimal" if the point is stationary to working precision
-    (:func:`roundoff_stationary`) and "error" otherwise.
+    (:func:`roundoff_stationary`) and "error" otherwise; that stop stores its ratio
+    ‖D‖/‖∇Φ‖ as ``info["stationarity"]`` (``info``, a dict, when given).
     """
     struct = data.struct
     k = struct.k
@@ -386,10 +386,12 @@ def gradient_flow(data: GraspData, obj, u: np.ndarray, projection: str, step_rul
                 else:
                     gradient, _ = obj.derivatives(u, state, hessian=False)
                 stationary, r = roundoff_stationary(gradient, d, norm2, metric)
+                if info is not None:
+                    info["stationarity"] = r
                 if stationary:
-                    message = f"‖D‖_F = {math.sqrt(norm2):.2e}, at round-off (‖D‖/‖∇Φ‖ = {r:.1e})"
+                    message = f"‖D‖_F = {math.sqrt(norm2):.2e}, at round-off (‖D‖/‖∇Φ‖ = {r:.1e} ≤ √ε)"
                     return u, phi, "optimal", message, iteration - 1
-                message = f"step size underflow at ‖D‖_F = {math.sqrt(norm2):.3g} (‖D‖/‖∇Φ‖ = {r:.1e})"
+                message = f"step size underflow at ‖D‖_F = {math.sqrt(norm2):.3g} (‖D‖/‖∇Φ‖ = {r:.1e} > √ε)"
                 return u, phi, "error", message, iteration
         u, state = trial, trial_state
         phi = obj.value_at(u, state)
@@ -405,13 +407,23 @@ def _history(obj, u, keys):
     return {"objective": [obj.value(u)], keys: [math.nan], "step": [math.nan], "x": [obj.struct.x_from_u(u)]}
 
 
-@register_method(
-    "bhm",
-    models={"fp", "pcwf", "sf"},
-    objectives=("bhm",),
-    warm_start=True,
-    description="Buss–Hashimoto–Moore projected gradient flow on P ≻ 0 (paper eq. 21)",
-)
+def _bhm_method(name: str, description: str):
+    """The registration shared by ``"bhm"`` and ``"bhm-newton"``: models, objective, warm start."""
+    return register_method(
+        name, models={"fp", "pcwf", "sf"}, objectives=("bhm",), warm_start=True, description=description
+    )
+
+
+def _setup(problem: ForceProblem, W_p, W_i, tol, max_iter, history):
+    """The options both methods share, checked: (data, objective, U_rᵀw, tol, max_iter), or a ready BackendResult."""
+    tol, max_iter = _check_options(tol, max_iter, history)
+    prepared = _prepare(problem, W_p, W_i)
+    if isinstance(prepared, BackendResult):
+        return prepared
+    return (*prepared, tol, max_iter)
+
+
+@_bhm_method("bhm", "Buss–Hashimoto–Moore projected gradient flow on P ≻ 0 (paper eq. 21)")
 def solve_bhm(
     problem: ForceProblem,
     *,
@@ -424,31 +436,25 @@ def solve_bhm(
     history: bool = False,
 ) -> BackendResult:
     """The gradient flow (21); ``projection`` ``"reduced"`` (default), ``"block"`` or ``"direct"``, ``step`` rule ``"bb"`` or ``"doubling"``."""
-    tol, max_iter = _check_options(tol, max_iter, history)
     if projection not in PROJECTIONS:
         raise ValueError(f"projection: expected one of {PROJECTIONS}, got {projection!r}")
     if step not in STEP_RULES:
         raise ValueError(f"step: expected one of {STEP_RULES}, got {step!r}")
-    prepared = _prepare(problem, W_p, W_i)
+    prepared = _setup(problem, W_p, W_i, tol, max_iter, history)
     if isinstance(prepared, BackendResult):
         return prepared
-    data, obj, w_r = prepared
+    data, obj, w_r, tol, max_iter = prepared
     u, how = feasible_start(problem, data, obj, w_r)
     if u is None:
         return _infeasible(problem, how)
     record = _history(obj, u, "step_norm") if history else None
-    result = _result(data, *gradient_flow(data, obj, u, projection, step, tol, max_iter, record), how, record)
-    result.info["projection"] = projection
+    info = {"projection": projection}
+    result = _result(data, *gradient_flow(data, obj, u, projection, step, tol, max_iter, record, info), how, record)
+    result.info.update(info)
     return result
 
 
-@register_method(
-    "bhm-newton",
-    models={"fp", "pcwf", "sf"},
-    objectives=("bhm",),
-    warm_start=True,
-    description="Newton's method on the BHM objective Φ restricted to G x = w",
-)
+@_bhm_method("bhm-newton", "Newton's method on the BHM objective Φ restricted to G x = w")
 def solve_bhm_newton(
     problem: ForceProblem,
     *,
@@ -459,11 +465,10 @@ def solve_bhm_newton(
     history: bool = False,
 ) -> BackendResult:
     """Damped Newton on Φ(P(x)) with G x = w; warm-started, a few iterations per tick."""
-    tol, max_iter = _check_options(tol, max_iter, history)
-    prepared = _prepare(problem, W_p, W_i)
+    prepared = _setup(problem, W_p, W_i, tol, max_iter, history)
     if isinstance(prepared, BackendResult):
         return prepared
-    data, obj, w_r = prepared
+    data, obj, w_r, tol, max_iter = prepared
     restart = None
     u = None if problem.warm_start is None else data.struct.u_from_x(problem.warm_start)
     state = None if u is None else interior(data.struct, u, data.f_max_list)

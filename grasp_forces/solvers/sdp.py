@@ -86,7 +86,7 @@ def solve_sdp(
     W_p=None,
     W_i=None,
     solver: str = "CLARABEL",
-    tol: float = 1e-9,
+    tol: float = 1e-8,
     max_iter: int = 200,
     verbose: bool = False,
 ) -> BackendResult:
@@ -110,6 +110,14 @@ def solve_sdp(
     cvx = cp.Problem(cp.Minimize(cost), constraints)
     status, message, iterations = run_cvxpy(cvx, solver, tol, max_iter, verbose)
     info = {"backend": f"cvxpy/{solver}"}
+    if status == "error" and problem.objective == "bhm":
+        # Without a linear cost on the f_max blocks (the default W_p = 0 there) Clarabel can
+        # fail numerically instead of certifying an infeasible limit: decide it by the LMI test
+        # (max t, always feasible; only the sign of t* matters, so 1e-7 is accurate enough).
+        check = lmi_force_feasibility(grasp, problem.wrench, solver=solver, tol=max(tol, 1e-7))
+        if check.status == "optimal" and not check.feasible:
+            return BackendResult(np.full(grasp.m, np.nan), "infeasible", f"{message}; the LMI test finds no "
+                                 f"forces strictly inside the cones (margin {check.margin:.3g} N)", iterations, info=info)
     if status != "optimal" or x.value is None:
         return BackendResult(np.full(grasp.m, np.nan), status, message, iterations, info=info)
     value = np.asarray(x.value, dtype=float)

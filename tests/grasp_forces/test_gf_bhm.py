@@ -297,8 +297,57 @@ def test_normal_force_limits_as_one_by_one_blocks():
         assert sol.success and np.all(sol.normal_forces < 11.5)
         assert sol.objective == pytest.approx(reference.objective, rel=1e-6)
         assert relative(sol.x, reference.x) <= 1e-4
-        assert sol.objective == pytest.approx(dense_phi(limited_grasp, sol.x, np.eye(10), np.eye(10)), rel=1e-12)
+        # The default weights: W_p = I on the contact blocks, 0 on the f_max blocks; W_i = I.
+        W_p = np.diag([1.0] * 8 + [0.0, 0.0])
+        assert sol.objective == pytest.approx(dense_phi(limited_grasp, sol.x, W_p, np.eye(10)), rel=1e-12)
     assert not np.allclose(free.normal_forces, solve(limited_grasp, GRAVITY, "bhm-newton").normal_forces)
+
+
+def test_default_slack_weights_are_a_barrier_only():
+    """W_p = 0 on the f_max blocks under None and a scalar; W_i = 1 there (the barrier 1/s)."""
+    struct = structure(paper_grasp(f_max=30.0).contacts)
+    for W_p, p in ((None, 1.0), (2.0, 2.0)):
+        w = Weights(struct, W_p, 0.5)
+        assert w.isotropic and np.all(w.slack_p == 0.0) and np.all(w.slack_i == 0.5)
+        assert all(np.array_equal(B, p * np.eye(4)) for B in w.p_blocks[:2])
+    # A matrix is taken as given: PSD with positive-definite contact blocks, so the old default is reachable.
+    assert np.all(Weights(struct, np.eye(10)).slack_p == 1.0)
+    with pytest.raises(ValueError, match="W_p"):
+        Weights(struct, np.diag([1.0] * 7 + [0.0] * 3))  # a contact block only semidefinite
+
+
+LIMITS_AND_SHIFTS = [(30.0, 2e-3), (100.0, 1e-4), (1000.0, 1e-6)]
+
+
+@pytest.mark.parametrize("f_max, shift", LIMITS_AND_SHIFTS)
+def test_inactive_limit_barely_moves_the_optimum(f_max, shift):
+    """An inactive f_max no longer rewards force: f_n moves by less than ``shift`` N (docs/bhm.md).
+
+    The reference is independent of the slack weights' code path: sdp (Clarabel) for Φ and x,
+    and Φ_free + Σ 1/(f_max − f_n) to second order in the (small) shift.
+    """
+    free = solve(paper_grasp(), GRAVITY, "bhm-newton")
+    grasp = paper_grasp(f_max=f_max)
+    reference = solve(grasp, GRAVITY, "sdp")
+    newton = solve(grasp, GRAVITY, "bhm-newton")
+    assert reference.success and newton.success
+    for method in ("bhm", "bhm-newton"):
+        sol = solve(grasp, GRAVITY, method)
+        assert sol.success, sol.message
+        assert sol.objective == pytest.approx(reference.objective, rel=1e-6)
+        assert relative(sol.x, reference.x) <= 1e-4
+        assert relative(sol.x, newton.x) <= 1e-7
+    moved = newton.normal_forces - free.normal_forces
+    assert np.all(moved < 0.0) and np.all(np.abs(moved) < shift)  # the barrier pushes f_n down, a little
+    barrier = float(np.sum(1.0 / (f_max - newton.normal_forces)))
+    assert newton.objective == pytest.approx(free.objective + barrier, rel=1e-5)
+
+
+def test_old_slack_weight_rewarded_force():
+    """The reviewer's case: W_p = 1 on the slack block gave f_n = 11.816 N at f_max = 30 N (11.227 N without)."""
+    sol = solve(paper_grasp(f_max=30.0), GRAVITY, "bhm-newton", W_p=np.eye(10))
+    assert sol.normal_forces == pytest.approx([11.816, 11.816], abs=1e-3)
+    assert sol.objective == pytest.approx(88.10, abs=1e-2)
 
 
 def infeasible_cases():

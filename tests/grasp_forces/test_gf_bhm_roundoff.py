@@ -37,6 +37,8 @@ def test_warm_started_flow_at_round_off_is_optimal(antipodal):
     sol = solve(antipodal, WRENCH, "bhm", warm_start=WARM)
     assert sol.status == "optimal", sol.message
     assert "round-off" in sol.message  # this case exercises the underflow branch, not ‖D‖_F ≤ tol
+    # ... and it is stationary to √ε: no looser bound is needed (measured 4.3e-9).
+    assert sol.info["stationarity"] <= ROUNDOFF_STATIONARY
     newton = solve(antipodal, WRENCH, "bhm-newton")
     sdp = solve(antipodal, WRENCH, "sdp", objective="bhm")
     assert newton.success and sdp.success
@@ -67,9 +69,8 @@ def test_roundoff_stationary_rule():
     # The same direction scaled to ‖D‖/‖∇Φ‖ ≤ √ε: at round-off.
     small = 0.5 * ROUNDOFF_STATIONARY * d
     assert roundoff_stationary(g, small, float(small @ (metric * small)), metric)[0]
-    # A larger direction that does not descend (∇Φᵀd > −‖D‖²/2): its round-off dominates.
+    # A direction that does not descend (∇Φᵀd > 0) but with r = 5e-7 > √ε: an error, not an optimum.
     tilted = 1e-6 * np.array([1.0, 0.0, 0.0, 0.0])
     assert g @ tilted > 0
-    assert roundoff_stationary(g, tilted, float(tilted @ (metric * tilted)), metric)[0]
-    # ... but not when it is far from stationary (r > 1e-6): then it is an error.
-    assert not roundoff_stationary(g, 1e3 * tilted, float(1e6 * tilted @ (metric * tilted)), metric)[0]
+    stationary, r = roundoff_stationary(g, tilted, float(tilted @ (metric * tilted)), metric)
+    assert not stationary and r == pytest.approx(5.3e-7, rel=1e-2)

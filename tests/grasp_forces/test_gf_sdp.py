@@ -107,3 +107,38 @@ def test_scs_solves_the_same_problem_loosely():
 def test_weights_belong_to_the_bhm_objective():
     with pytest.raises(ValueError, match="W_p"):
         solve(ring(2, "sf"), GRAVITY, "sdp", objective="min_normal", W_p=np.eye(8))
+
+
+def _sf3_force_closure(rng: np.random.Generator) -> tuple[Grasp, np.ndarray]:
+    while True:
+        contacts = []
+        for _ in range(3):
+            radial = rng.normal(size=3)
+            radial /= np.linalg.norm(radial)
+            tilt = 0.3 * rng.normal(size=3)
+            normal = -radial + tilt - tilt.dot(radial) * radial
+            contacts.append(Contact(0.05 * radial, normal, mu=float(rng.uniform(0.2, 1.0)), model="sf",
+                                    torsional_mu=float(rng.uniform(0.002, 0.01))))
+        grasp = Grasp(contacts)
+        wrench = np.concatenate((rng.normal(scale=5.0, size=3), rng.normal(scale=0.1, size=3)))
+        if grasp.force_closure():
+            return grasp, wrench
+
+
+def test_default_tol_is_met_on_soft_finger_triples():
+    """tol = 1e-8 (the default): every solve succeeds and matches socp / bhm-newton to 1e-6 relative.
+
+    At 1e-9, 12 of 100 such min_normal solves ended optimal_inaccurate (docs/bhm.md).
+    """
+    rng = np.random.default_rng(7)
+    for _ in range(30):
+        grasp, wrench = _sf3_force_closure(rng)
+        socp, newton = solve(grasp, wrench, "socp"), solve(grasp, wrench, "bhm-newton")
+        if not (socp.success and newton.success):
+            continue
+        low = solve(grasp, wrench, "sdp", objective="min_normal")
+        assert low.success, low.message
+        assert low.normal_forces.sum() == pytest.approx(socp.normal_forces.sum(), rel=1e-6)
+        phi = solve(grasp, wrench, "sdp", objective="bhm")
+        assert phi.success, phi.message
+        assert phi.objective == pytest.approx(newton.objective, rel=1e-6)
