@@ -7,3 +7,11 @@ vision sensing), :mod:`sim.joint_control` (the Joint Level Controller),
 three-finger scenarios and their metrics), :mod:`sim.plots`, :mod:`sim.video` and
 :mod:`sim.cli` (``cosam demo``).
 """
+
+import os as _os
+
+# Headless rendering by default.  MuJoCo picks its OpenGL platform (GLFW, EGL, OSMesa)
+# when the ``mujoco`` package is first imported, so the default must be in place before
+# any module imports mujoco or dm_control — here, at ``sim`` import, not at render time.
+_os.environ.setdefault("MUJOCO_GL", "egl")
+del _os

@@ -4,7 +4,9 @@
 to an antipodal grasp while lifting it 100 mm); ``--scenario three-finger`` runs the
 articulated hand lifting a ball 50 mm and turning it 30°.  It prints a summary table
 and writes into ``--out``: ``summary.json``, ``timeseries.csv``, the PNG figures
-(:mod:`sim.plots`) and, with ``--video``, ``video.gif``.  Everything is written to a
+(:mod:`sim.plots`) and, with ``--video``, ``video.gif``.  The exit code is 1 when the
+object was dropped or the force solver failed, and with ``--check`` also when any pass
+bar of the scenario is missed (:func:`failed_pass_bars`).  Everything is written to a
 temporary folder next to ``--out`` and moved into place only when complete.
 """
 
@@ -47,6 +49,8 @@ def add_parser(subparsers) -> None:
                         help="simulated seconds after the grasp is acquired (default 10 for section-5, 6 for three-finger)")
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     parser.add_argument("--video", action="store_true", help="also render video.gif (headless, MUJOCO_GL=egl)")
+    parser.add_argument("--check", action="store_true",
+                        help="exit 1 when any pass bar of the scenario fails (printing which), not only on a drop or abort")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar (it is shown only when stderr is a terminal)")
     parser.set_defaults(func=run)
 
@@ -106,6 +110,28 @@ def _publish(tmp: Path, out: Path) -> None:
         os.replace(tmp, out)
 
 
+def failed_pass_bars(summary: dict) -> list[str]:
+    """The scenario's pass bars that ``summary`` misses, one line each (empty: all met).
+
+    Every bar of :data:`PASS_BARS` applies, except the antipodal one on a hand with more
+    than two fingers; a bar whose metric was not measured (None: the run aborted, or
+    ended before the force-tracking window) counts as missed."""
+    failed = []
+    if summary["dropped"]:
+        failed.append(f"dropped: {summary.get('drop_reason') or 'yes'} (bar: never)")
+    if summary["aborted"]:
+        failed.append(f"aborted: {summary.get('abort_reason') or 'yes'} (bar: never)")
+    for key, (op, bound) in PASS_BARS.items():
+        if key == "antipodal_error_final_deg" and summary["scenario"] != "section-5":
+            continue
+        value = summary.get(key)
+        if value is None:
+            failed.append(f"{key}: not measured (bar {op} {bound:g})")
+        elif not (value <= bound if op == "≤" else value < bound):
+            failed.append(f"{key} = {value:.4g} (bar {op} {bound:g})")
+    return failed
+
+
 def _fmt(value) -> str:
     if value is None:
         return "—"
@@ -125,7 +151,7 @@ def format_summary(summary: dict) -> str:
     for key in ("object_position_error_final_m", "object_rotation_error_final_deg", "antipodal_error_final_deg",
                 "force_tracking_error_rel", "max_friction_ratio", "max_slip_m", "quality_initial", "quality_final",
                 "solver_failures"):
-        bar = PASS_BARS.get(key)
+        bar = PASS_BARS.get(key) if key != "antipodal_error_final_deg" or summary["scenario"] == "section-5" else None
         rows.append((key, summary.get(key), f"{bar[0]} {bar[1]:g}" if bar else ""))
     width = max(len(r[0]) for r in rows)
     lines = [f"{'metric':<{width}}  {'value':>14}  pass bar", "-" * (width + 28)]
@@ -134,7 +160,6 @@ def format_summary(summary: dict) -> str:
 
 
 def run(args) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
     import json
 
     from tqdm import tqdm
@@ -187,4 +212,12 @@ def run(args) -> int:
     print(f"wrote {', '.join(summary['files'])} to {out}")
     if summary["aborted"]:
         print(f"run aborted: {summary['abort_reason']}")
+    if args.check:
+        failed = failed_pass_bars(summary)
+        if failed:
+            print(f"check: {len(failed)} pass bar(s) failed:")
+            for line in failed:
+                print(f"  {line}")
+            return 1
+        print("check: all pass bars met")
     return 1 if summary["dropped"] or summary["aborted"] else 0

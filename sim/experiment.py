@@ -228,9 +228,13 @@ def time_series(scenario: Scenario, log: RunLog) -> dict[str, np.ndarray]:
     mu_t = scenario.hand.settings.torsional_friction
     t = np.array([k.time for k in ticks])
     position = np.array([k.truth.g_po[:3, 3] for k in ticks])
-    target = np.array([k.command.object_target.pose[:3, 3] for k in ticks])
-    rotation_error = np.array([math.degrees(np.linalg.norm(log_so3(k.command.object_target.pose[:3, :3].T
-                                                                    @ k.truth.g_po[:3, :3]))) for k in ticks])
+    # The object motion commanded at each tick's time: the task's reference g_d(t) (not
+    # the final goal, and at the true time even when the sensors lag).
+    motion = scenario.pipeline.object_motion
+    reference = [motion.reference(k.time - motion.t0)[0] for k in ticks]
+    target = np.array([g[:3, 3] for g in reference])
+    rotation_error = np.array([math.degrees(np.linalg.norm(log_so3(g[:3, :3].T @ k.truth.g_po[:3, :3])))
+                               for g, k in zip(reference, ticks)])
     alpha_o = np.array([[c.alpha_o for c in k.command.contacts] for k in ticks])
     alpha_f = np.array([[c.alpha_f for c in k.command.contacts] for k in ticks])
     psi = np.array([[c.psi for c in k.command.contacts] for k in ticks])
@@ -264,14 +268,36 @@ def time_series(scenario: Scenario, log: RunLog) -> dict[str, np.ndarray]:
     return series
 
 
-def force_tracking_error(series: dict[str, np.ndarray], transient_s: float) -> tuple[float | None, float | None]:
-    """(max, RMS) over t ≥ transient_s and fingers of ‖f_i^m − f_i^d‖ / ‖f_i^d‖ (the
-    contact force vector in the fingertip frame); None when the run ended before."""
+#: Relative errors of ``force_tracking_error`` are taken against at least this fraction
+#: of the run's largest desired contact force, so a finger asked for (almost) no force
+#: is judged against the grasp's force scale instead of dividing by ‖x^d‖ ≈ 0.
+FORCE_TRACKING_FLOOR = 0.01
+
+
+def force_tracking_error(series: dict[str, np.ndarray], transient_s: float,
+                         torsional_length: float | None = None) -> tuple[float | None, float | None]:
+    """(max, RMS) over t ≥ transient_s and fingers of ‖W(x_i^m − x_i^d)‖ / max(‖W x_i^d‖, floor).
+
+    x_i are the contact forces in the contact frame C_i (Figures 7 and 8): (f_t1, f_t2,
+    f_n) and, for a soft finger (``torsional_length`` μ_t given), the spin moment m_n,
+    weighted by W = diag(1, 1, 1, 1/μ_t) so that m_n counts as the normal force it
+    takes in the friction cone.  floor = FORCE_TRACKING_FLOOR × the largest ‖W x_i^d‖
+    over that window.  None when the run ended before transient_s or asked for no force.
+    """
     keep = series["time"] >= transient_s
     if not keep.any():
         return None, None
-    d, m = series["force_desired_tip"][keep], series["force_measured_tip"][keep]
-    rel = np.linalg.norm(m - d, axis=2) / np.linalg.norm(d, axis=2)
+    d, m = series["x_desired"][keep], series["x_measured"][keep]
+    weights = np.ones(d.shape[-1])
+    if d.shape[-1] == 4:
+        if torsional_length is None or not torsional_length > 0:
+            raise ValueError("a soft-finger contact needs its torsional friction length μ_t > 0")
+        weights[3] = 1.0 / torsional_length
+    scale = np.linalg.norm(d * weights, axis=2)
+    floor = FORCE_TRACKING_FLOOR * float(np.max(scale))
+    if not floor > 0:
+        return None, None
+    rel = np.linalg.norm((m - d) * weights, axis=2) / np.maximum(scale, floor)
     return float(np.max(rel)), float(np.sqrt(np.mean(rel ** 2)))
 
 
@@ -286,7 +312,7 @@ def summary(scenario: Scenario, log: RunLog, series: dict[str, np.ndarray]) -> d
         control_rate_hz=1.0 / log.control_dt, physics_timestep_s=log.timestep,
         dropped=bool(log.dropped), drop_reason=log.drop_reason or None, drop_time_s=log.drop_time,
         aborted=bool(log.aborted), abort_reason=log.abort_reason or None,
-        object_position_error_final_m=None, object_lift_final_m=None, object_rotation_error_final_deg=None,
+        object_position_error_final_m=None, object_goal_error_final_m=None, object_lift_final_m=None, object_rotation_error_final_deg=None,
         antipodal_error_initial_deg=None, antipodal_error_final_deg=None,
         force_tracking_error_rel=None, force_tracking_error_rel_rms=None, force_tracking_after_s=config.transient_s,
         max_friction_ratio=None, max_cone_ratio=None, max_slip_m=None, max_spin_slip_deg=None, quality_initial=None, quality_final=None,
@@ -298,9 +324,11 @@ def summary(scenario: Scenario, log: RunLog, series: dict[str, np.ndarray]) -> d
     if not len(series["time"]):
         return out
     final = series["object_position"][-1]
-    track_max, track_rms = force_tracking_error(series, config.transient_s)
+    mu_t = settings.torsional_friction if scenario.contact_model == "sf" else None
+    track_max, track_rms = force_tracking_error(series, config.transient_s, mu_t)
     out.update(
-        object_position_error_final_m=float(np.linalg.norm(final - scenario.target_pose[:3, 3])),
+        object_position_error_final_m=float(series["object_position_error"][-1]),
+        object_goal_error_final_m=float(np.linalg.norm(final - scenario.target_pose[:3, 3])),
         object_lift_final_m=float(final[2] - scenario.hand.obj.initial_position[2]),
         object_rotation_error_final_deg=float(series["object_rotation_error_deg"][-1]),
         force_tracking_error_rel=track_max, force_tracking_error_rel_rms=track_rms,

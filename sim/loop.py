@@ -16,11 +16,14 @@ One control tick (every ``substeps`` MuJoCo steps, ``control_rate_hz`` = 1 /
 Before t = 0 the object is held by a weld while the fingers establish the desired
 grasping forces through the compliance term alone (grasp acquisition, ``acquire_s``);
 the weld is then released and the task starts.  Every tick is logged with the true
-(simulator) state next to what the controller saw.
+(simulator) state next to what the controller saw.  The sliding of every pad on the object
+(tangential speed and spin at the contact) is sampled after every physics step, not
+once per tick, so sliding between two control ticks is not missed.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -28,6 +31,7 @@ import mujoco
 import numpy as np
 
 from motion.pipeline import CoSAM2Pipeline
+from motion.rigid import cross
 from motion.types import ControlCommand
 from sim.joint_control import JointLevelController
 from sim.models import HandModel
@@ -61,8 +65,12 @@ class TickRecord:
     time: float
     command: ControlCommand
     truth: HandReading
-    slip_speed: np.ndarray  # per finger: tangential sliding speed at the contact (m/s)
-    spin_speed: np.ndarray  # per finger: relative spin about the normal (rad/s)
+    #: per finger: mean tangential sliding speed at the contact over the control period
+    #: that starts at this tick (m/s) — the distance slid, summed over every physics step
+    #: of the period, divided by the period; zero when the run ended at this tick.
+    slip_speed: np.ndarray
+    #: per finger: mean relative spin rate about the normal over the same period (rad/s).
+    spin_speed: np.ndarray
 
 
 @dataclass
@@ -117,45 +125,66 @@ class ClosedLoop:
         self._weld = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_EQUALITY, hand.hold_weld)
         self._pads = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f.pad_geom) for f in hand.fingers]
         self._pad_bodies = [int(self.model.geom_bodyid[g]) for g in self._pads]
-        self._jac = (np.zeros((3, self.model.nv)), np.zeros((3, self.model.nv)))
+        self._vel = np.zeros((2, 6))
         self.sensed_qpos = self.data.qpos.copy()
         self.sensed_qvel = self.data.qvel.copy()
 
-    def _advance(self) -> None:
+    def _advance(self, truth: HandReading | None = None, record: "TickRecord | None" = None) -> None:
         """Run the physics steps of one control period.  The sensors then read the state
         at the start of the last step together with the forces MuJoCo applied during
         it (``mj_step`` leaves kinematics, contacts and constraint forces of the
         pre-integration state in ``data``; the joint positions and velocities of that
         state are kept in ``sensed_qpos``/``sensed_qvel``).  An ``mj_forward`` at the
         new state would instead evaluate the forces with the setpoint one ramp step
-        behind, not the force the fingers apply."""
+        behind, not the force the fingers apply.
+
+        With ``truth`` (the reading at the start of the period) the sliding of every pad
+        on the object is sampled after every physics step and its period means are
+        stored in ``record.slip_speed``/``record.spin_speed``."""
+        anchors = self._anchors(truth) if truth is not None else None
+        slip = np.zeros(len(self._pad_bodies))
+        spin = np.zeros(len(self._pad_bodies))
         for _ in range(self.substeps):
             self.joints.substep()
             self.sensed_qpos[:] = self.data.qpos
             self.sensed_qvel[:] = self.data.qvel
             mujoco.mj_step(self.model, self.data)
+            if anchors is not None:
+                self._sliding(anchors, slip, spin)
         self.sensors.set_state(self.sensed_qpos, float(self.data.time) - float(self.model.opt.timestep))
+        if record is not None:
+            record.slip_speed[:] = slip / self.substeps
+            record.spin_speed[:] = spin / self.substeps
 
-    def _point_velocity(self, body: int, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        jacp, jacr = self._jac
-        mujoco.mj_jac(self.model, self.data, jacp, jacr, point, body)
-        return jacp @ self.sensed_qvel, jacr @ self.sensed_qvel
-
-    def _sliding(self, truth: HandReading) -> tuple[np.ndarray, np.ndarray]:
-        """Tangential sliding speed and relative spin of every pad on the object at its
-        contact (rolling contributes neither)."""
-        slip, spin = np.zeros(len(truth.fingers)), np.zeros(len(truth.fingers))
+    def _anchors(self, truth: HandReading) -> list[tuple[np.ndarray, np.ndarray] | None]:
+        """Per finger the sensed contact point and normal in the object's body frame (None
+        without contact), so that each physics step evaluates the sliding where the
+        contact is then (it moves with the object; its rolling over one control period
+        is below a micrometre)."""
         obj = self.sensors.object_body
-        for i, (finger, body) in enumerate(zip(truth.fingers, self._pad_bodies)):
-            c = finger.contact
-            if not c.active:
+        x, R = self.data.xpos[obj], self.data.xmat[obj].reshape(3, 3)
+        return [(R.T @ (f.contact.point - x), R.T @ f.contact.normal) if f.contact.active else None
+                for f in truth.fingers]
+
+    def _sliding(self, anchors, slip: np.ndarray, spin: np.ndarray) -> None:
+        """Add the tangential sliding speed and the relative spin rate of every pad on the
+        object at its contact (rolling contributes neither) in the state ``mj_step``
+        left in ``data``: the pre-step kinematics with the pre-step body velocities
+        (``cvel``), i.e. the state of ``sensed_qpos``/``sensed_qvel``."""
+        model, data, vel = self.model, self.data, self._vel
+        obj = self.sensors.object_body
+        x_o, R_o = data.xpos[obj], data.xmat[obj].reshape(3, 3)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, obj, vel[0], 0)
+        w_o, v_o = vel[0, :3], vel[0, 3:]
+        for i, (anchor, body) in enumerate(zip(anchors, self._pad_bodies)):
+            if anchor is None:
                 continue
-            v_o, w_o = self._point_velocity(obj, c.point)
-            v_f, w_f = self._point_velocity(body, c.point)
-            dv = v_f - v_o
-            slip[i] = np.linalg.norm(dv - (dv @ c.normal) * c.normal)
-            spin[i] = abs((w_f - w_o) @ c.normal)
-        return slip, spin
+            point, normal = x_o + R_o @ anchor[0], R_o @ anchor[1]
+            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, body, vel[1], 0)
+            w_f, v_f = vel[1, :3], vel[1, 3:]
+            dv = v_f + cross(w_f, point - data.xpos[body]) - v_o - cross(w_o, point - x_o)
+            slip[i] += math.sqrt(max(dv @ dv - (dv @ normal) ** 2, 0.0))
+            spin[i] += abs((w_f - w_o) @ normal)
 
     def _drop_reason(self, truth: HandReading, start_height: float) -> str:
         if not all(f.contact.active for f in truth.fingers):
@@ -214,13 +243,14 @@ class ClosedLoop:
             except ForceFailure as exc:
                 abort = str(exc)
                 break
-            slip, spin = self._sliding(truth)
-            ticks.append(TickRecord(float(truth.time), command, truth, slip, spin))
+            n = len(truth.fingers)
+            record = TickRecord(float(truth.time), command, truth, np.zeros(n), np.zeros(n))
+            ticks.append(record)
             reason = self._drop_reason(truth, start_height)
             if reason:
                 dropped, drop_time = True, float(data.time)
                 break
-            self._advance()
+            self._advance(truth, record)
             if on_tick is not None:
                 on_tick(self)
         return RunLog(ticks=ticks, control_dt=self.control_dt, timestep=float(self.model.opt.timestep),

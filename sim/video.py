@@ -1,9 +1,9 @@
 """Headless video of a run: MuJoCo's offscreen renderer (``MUJOCO_GL=egl``), frames
-captured at a fixed rate of simulated time, written as an animated GIF (Pillow)."""
+captured at a fixed rate of simulated time, written as an animated GIF (Pillow).
+``MUJOCO_GL`` defaults to ``egl`` at ``sim`` import (:mod:`sim`)."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +14,6 @@ class VideoRecorder:
     frame whenever ``1/fps`` s of simulated time have passed."""
 
     def __init__(self, physics, fps: float = 20.0, width: int = 480, height: int = 360):
-        os.environ.setdefault("MUJOCO_GL", "egl")
         import mujoco
 
         if not fps > 0:

@@ -88,3 +88,32 @@ def test_no_progress_bar_when_stderr_is_not_a_terminal(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "\r" not in captured.err and "tick" not in captured.err
     assert "pass bar" in captured.out
+
+
+def test_check_exits_1_and_names_the_failed_pass_bars(tmp_path, capsys):
+    # 0.2 s: the contacts are still ~14° from antipodal and the force-tracking window
+    # (t ≥ 1 s) has not started; without --check the same run exits 0.
+    out = tmp_path / "demo"
+    assert main(["demo", "--duration", "0.2", "--check", "--out", str(out), "--no-progress"]) == 1
+    printed = capsys.readouterr().out
+    assert "pass bar(s) failed" in printed
+    assert "antipodal_error_final_deg = " in printed and "force_tracking_error_rel: not measured" in printed
+    assert "max_slip_m" not in printed.split("failed:")[1]  # bars that are met are not listed
+    assert (out / "summary.json").exists()
+
+
+@pytest.mark.parametrize("preset", [None, "osmesa"])
+def test_sim_import_defaults_mujoco_gl_to_egl_before_mujoco_loads(preset):
+    # MuJoCo picks its OpenGL platform when it is first imported, so the default must be
+    # in place at ``import sim``, before any sim module imports mujoco; a caller's choice stays.
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    if preset:
+        env["MUJOCO_GL"] = preset
+    code = "import sim, os, sys; assert 'mujoco' not in sys.modules; print(os.environ['MUJOCO_GL'])"
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    result = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True,
+                            check=True)
+    assert result.stdout.strip() == (preset or "egl")

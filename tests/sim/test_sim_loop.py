@@ -79,6 +79,12 @@ def test_larger_step_size_converges_faster(coordinated):
     k = len(fast_series["time"]) - 1
     assert fast_series["antipodal_error_deg"][k] < 0.5 * slow_series["antipodal_error_deg"][k]
     assert not fast["dropped"] and fast["max_slip_m"] < 2e-3
+    # Stopped mid-lift: the position error is against the lift commanded at the final
+    # time, the goal error against the full 100 mm.
+    t_end = fast_series["time"][-1]
+    assert fast["object_position_error_final_m"] < 2e-3
+    assert fast["object_goal_error_final_m"] == pytest.approx(0.1 * (1 - _quintic(t_end / 2.5)), abs=2e-3)
+    assert fast["object_goal_error_final_m"] > 0.03
 
 
 def test_default_force_method_keeps_solving_at_an_antipodal_grasp():
