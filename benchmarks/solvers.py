@@ -54,8 +54,6 @@ KNOWN_FLAKY = {
     ("qp/highs", "min_norm"): "HiGHS' QP fails a few SF pyramids (1/10 of a full-run cell)",
     ("socp/cvxpy-ecos", "min_norm"): "ECOS ends min_norm optimal_inaccurate on some grasps (9–17 of the 120 test "
                                      "problems at tol 1e-9, docs/grasp_forces.md), which is not accepted",
-    ("sdp/clarabel", "min_normal"): "Clarabel through cvxpy ends the Σ f_n SDP optimal_inaccurate on some grasps at "
-                                    "sdp's default tol 1e-9 (none at 1e-8); remove once sdp solves them all",
     ("sdp/scs", None): "first-order SCS misses its tolerances (optimal_inaccurate) on most SDPs",
 }
 #: The projections of the BHM gradient flow.
