@@ -1,9 +1,10 @@
 """Per-tick cost of CoSAM2Pipeline.step (no physics), 2 and 3 fingers, force solver included.
 
-    /tmp/venv/bin/python tests/motion/bench_pipeline.py [--profile]
+    python -m benchmarks.pipeline_tick [--profile]
 
 Prints the median step time, the median time left after subtracting grasp_forces.solve
-(motion's own overhead) and the median per module (the pipeline's ``profile`` timings).  Not collected by pytest (no timing asserts anywhere).
+(motion's own overhead) and the median per module (the pipeline's ``profile`` timings).
+A synthetic hand, no simulator; ``cosam bench loop`` measures the simulator's scenarios.
 """
 
 import sys
