@@ -157,7 +157,7 @@ def run(fingers=(2, 3), methods=("bhm-newton", "socp"), duration: float = 2.0, p
 
     records = []
     jobs = [(f, m) for f in fingers for m in methods]
-    for f, method in tqdm(jobs, desc="bench loop", disable=not progress):
+    for f, method in tqdm(jobs, desc="bench loop", disable=None if progress else True):
         ticks, states, facts = with_physics(f, method, duration)
         replay = without_physics(f, method, duration, states)
         common = {"fingers": f, "scenario": SCENARIOS[f], "method": method, **facts}

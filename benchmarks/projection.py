@@ -74,7 +74,7 @@ def run(ks=range(2, 11), repeats: int = 20, budget_s: float = 2.0, progress: boo
     """One record per k (soft fingers), with a progress bar."""
     from tqdm import tqdm
 
-    return [measure(k, repeats, budget_s) for k in tqdm(list(ks), desc="bench projection", disable=not progress)]
+    return [measure(k, repeats, budget_s) for k in tqdm(list(ks), desc="bench projection", disable=None if progress else True)]
 
 
 def exponents(records: list[dict]) -> dict[str, float]:

@@ -327,7 +327,7 @@ def run(settings: Settings, progress: bool = True) -> Result:
     all_variants = variants(settings.methods)
     cells = list(_cells(settings))
     records, capped, stopped = [], [], {}
-    bar = tqdm(total=len(cells) * len(all_variants), desc="bench solvers", unit="cell", disable=not progress)
+    bar = tqdm(total=len(cells) * len(all_variants), desc="bench solvers", unit="cell", disable=None if progress else True)
     for k, model in cells:
         instances = Instances.draw(k, model, settings)
         for variant in all_variants:
