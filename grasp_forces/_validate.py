@@ -53,16 +53,20 @@ def positive_scalar(value, name: str) -> float:
 
 
 # --- method options: each check names the option ------------------------------------
-def positive_int(value, name: str, *, allow_none: bool = False) -> int | None:
-    """An integer ≥ 1 (bools and floats are rejected: ``max_iter=2.5`` is a typo, not 2)."""
+def positive_int(value, name: str, *, allow_none: bool = False, minimum: int = 1) -> int | None:
+    """An integer ≥ ``minimum`` (bools and floats are rejected: ``max_iter=2.5`` is a typo, not 2)."""
+    if type(value) is int and value >= minimum:  # the common case, without conversions
+        return value
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name}: expected an integer ≥ 1{' or None' if allow_none else ''}, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name}: expected an integer ≥ {minimum}{' or None' if allow_none else ''}, got {value!r}")
     return int(value)
 
 
 def boolean(value, name: str) -> bool:
+    if value is False or value is True:
+        return value
     if not isinstance(value, (bool, np.bool_)):
         raise ValueError(f"{name}: expected true or false, got {value!r}")
     return bool(value)
@@ -76,6 +80,8 @@ def choice(value, name: str, choices) -> str:
 
 def tolerance(value, name: str = "tol") -> float:
     """A solver tolerance: finite, > 0 and < 1 (a relative/absolute accuracy, not a count)."""
+    if type(value) is float and 0.0 < value < 1.0:  # the common case, without conversions
+        return value
     tol = positive_scalar(value, name)
     if isinstance(value, bool) or tol >= 1.0:
         raise ValueError(f"{name}: expected a tolerance in (0, 1), got {value!r}")

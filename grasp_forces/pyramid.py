@@ -30,6 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import ConvexHull
 
+from grasp_forces._validate import choice, positive_int
 from grasp_forces.grasp import Grasp
 
 APPROXIMATIONS = ("inner", "outer")
@@ -37,11 +38,8 @@ APPROXIMATIONS = ("inner", "outer")
 
 def check_options(facets, approximation) -> int:
     """Validate the pyramid options shared by ``lp`` and ``qp``; returns ``facets`` as an int."""
-    if isinstance(facets, bool) or not isinstance(facets, (int, np.integer)) or facets < 3:
-        raise ValueError(f"facets: expected an integer ≥ 3, got {facets!r}")
-    if approximation not in APPROXIMATIONS:
-        raise ValueError(f"approximation: expected one of {list(APPROXIMATIONS)}, got {approximation!r}")
-    return int(facets)
+    choice(approximation, "approximation", APPROXIMATIONS)
+    return positive_int(facets, "facets", minimum=3)
 
 
 @lru_cache(maxsize=64)

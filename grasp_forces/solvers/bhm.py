@@ -26,7 +26,7 @@ from functools import cached_property
 import numpy as np
 from scipy.linalg import lapack
 
-from grasp_forces._validate import norm, positive_scalar
+from grasp_forces._validate import boolean, choice, norm, positive_int, tolerance
 from grasp_forces.bhm import U_DIM, block_projection, direct_projection, reduced_projection, structure
 from grasp_forces.bhm_objective import Weights, interior, objective, p_gradient
 from grasp_forces.conic import assemble, cone_rows, solve_conic
@@ -221,14 +221,8 @@ def feasible_start(problem: ForceProblem, data: GraspData, obj, w_r: np.ndarray,
 
 # --- the two methods ------------------------------------------------------------------
 def _check_options(tol, max_iter, history) -> tuple[float, int]:
-    if history is False and type(max_iter) is int and max_iter >= 1 and type(tol) is float and 0.0 < tol < math.inf:
-        return tol, max_iter  # the defaults' types: nothing to convert
-    tol = positive_scalar(tol, "tol")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-        raise ValueError(f"max_iter: expected a positive integer, got {max_iter!r}")
-    if not isinstance(history, bool):
-        raise ValueError(f"history: expected True or False, got {history!r}")
-    return tol, int(max_iter)
+    boolean(history, "history")
+    return tolerance(tol), positive_int(max_iter, "max_iter")
 
 
 def _infeasible(problem: ForceProblem, reason: str) -> BackendResult:
@@ -436,10 +430,8 @@ def solve_bhm(
     history: bool = False,
 ) -> BackendResult:
     """The gradient flow (21); ``projection`` ``"reduced"`` (default), ``"block"`` or ``"direct"``, ``step`` rule ``"bb"`` or ``"doubling"``."""
-    if projection not in PROJECTIONS:
-        raise ValueError(f"projection: expected one of {PROJECTIONS}, got {projection!r}")
-    if step not in STEP_RULES:
-        raise ValueError(f"step: expected one of {STEP_RULES}, got {step!r}")
+    choice(projection, "projection", PROJECTIONS)
+    choice(step, "step", STEP_RULES)
     prepared = _setup(problem, W_p, W_i, tol, max_iter, history)
     if isinstance(prepared, BackendResult):
         return prepared

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grasp_forces._validate import choice, finite_vector
 from grasp_forces.bhm import block_basis, structure
 from grasp_forces.bhm_objective import Weights
 from grasp_forces.grasp import Grasp
@@ -51,10 +52,8 @@ def _psd(M):
 
 
 def _check_solver(solver) -> str:
-    name = str(solver).upper()
-    if name not in SOLVERS:
-        raise ValueError(f"solver: expected one of {SOLVERS}, got {solver!r}")
-    return name
+    """The solver name, case-insensitive."""
+    return choice(solver.upper() if isinstance(solver, str) else solver, "solver", SOLVERS)
 
 
 def _bhm_cost(cp, blocks, slacks, weights: Weights):
@@ -180,9 +179,7 @@ def lmi_force_feasibility(
         constraints = [G @ x == 0, cp.sum(x[grasp.normal_indices]) == 1]
         slacks = []
     else:
-        w = np.asarray(wrench, dtype=float)
-        if w.shape != (6,) or not np.all(np.isfinite(w)):
-            raise ValueError(f"wrench: expected 6 finite numbers, got {wrench!r}")
+        w = finite_vector(wrench, 6, "wrench")
         constraints = [G @ x == w, t <= 1.0 + float(np.linalg.norm(w))]
     constraints += [_psd(P - t * np.eye(P.shape[0])) for P in blocks] + [s >= t for s in slacks]
     cvx = cp.Problem(cp.Maximize(t), constraints)

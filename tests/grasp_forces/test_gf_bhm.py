@@ -388,6 +388,8 @@ def test_history_records_every_iteration():
         ("bhm", {"projection": "fast"}, "projection"),
         ("bhm", {"step": "big"}, "step"),
         ("bhm", {"tol": -1.0}, "tol"),
+        ("bhm", {"tol": 5.0}, "tol"),  # a tolerance must be < 1, as for every other method
+        ("bhm-newton", {"tol": 1.0}, "tol"),
         ("bhm-newton", {"max_iter": 0}, "max_iter"),
         ("bhm-newton", {"history": "yes"}, "history"),
         ("bhm-newton", {"W_p": np.eye(3)}, "W_p"),
