@@ -24,8 +24,7 @@ from sim.models import HandModel
 class JointLevelController:
     """Holds one position setpoint per finger joint and writes it to ``data.ctrl``.
 
-    Setpoints are clipped to the actuators' control ranges; ``saturated`` reports
-    whether the last command had to be clipped.
+    Setpoints are clipped to the actuators' control ranges.
     """
 
     def __init__(self, physics, hand: HandModel):
@@ -36,7 +35,7 @@ class JointLevelController:
             if np.any(ids < 0):
                 raise ValueError(f"actuators of {finger.name} not found in the model")
             self._actuators.append(ids)
-        self.saturated = False
+        self._ranges = [self.model.actuator_ctrlrange[ids].T.copy() for ids in self._actuators]
         self._ramp = [np.zeros(len(ids)) for ids in self._actuators]
         self.hold_current()
 
@@ -56,10 +55,8 @@ class JointLevelController:
         theta = np.asarray(theta, dtype=float)
         if theta.shape != ids.shape or not np.all(np.isfinite(theta)):
             raise ValueError(f"theta for finger {finger} must be a finite array of shape {ids.shape}")
-        low, high = self.model.actuator_ctrlrange[ids].T
-        clipped = np.clip(theta, low, high)
-        self.saturated = bool(np.any(clipped != theta))
-        self.data.ctrl[ids] = clipped
+        low, high = self._ranges[finger]
+        self.data.ctrl[ids] = np.clip(theta, low, high)
 
     def increment(self, finger: int, delta: np.ndarray) -> None:
         """Move finger ``finger``'s setpoints by ``delta`` (an incremental joint motion)."""
@@ -76,10 +73,9 @@ class JointLevelController:
         self._ramp[finger] = delta / substeps
 
     def substep(self) -> None:
-        """Advance every finger's setpoints by one physics step of their planned ramp."""
-        saturated = False
-        for finger, step in enumerate(self._ramp):
+        """Advance every finger's setpoints by one physics step of their planned ramp
+        (checked by :meth:`plan`, so written without :meth:`command`'s checks)."""
+        ctrl = self.data.ctrl
+        for step, ids, (low, high) in zip(self._ramp, self._actuators, self._ranges):
             if step.any():
-                self.increment(finger, step)
-                saturated |= self.saturated
-        self.saturated = saturated
+                ctrl[ids] = np.clip(ctrl[ids] + step, low, high)

@@ -127,6 +127,8 @@ class ClosedLoop:
         self._pad_bodies = [int(self.model.geom_bodyid[g]) for g in self._pads]
         self._vel = np.zeros((2, 6))
         self.sensed_qpos = self.data.qpos.copy()
+        # Read by no controller: kept as the independent reference (the Jacobian velocity)
+        # that tests/sim/test_sim_metrics.py checks the sliding speed against.
         self.sensed_qvel = self.data.qvel.copy()
 
     def _advance(self, truth: HandReading | None = None, record: "TickRecord | None" = None) -> None:
@@ -144,10 +146,12 @@ class ClosedLoop:
         anchors = self._anchors(truth) if truth is not None else None
         slip = np.zeros(len(self._pad_bodies))
         spin = np.zeros(len(self._pad_bodies))
-        for _ in range(self.substeps):
+        last = self.substeps - 1
+        for k in range(self.substeps):
             self.joints.substep()
-            self.sensed_qpos[:] = self.data.qpos
-            self.sensed_qvel[:] = self.data.qvel
+            if k == last:
+                self.sensed_qpos[:] = self.data.qpos
+                self.sensed_qvel[:] = self.data.qvel
             mujoco.mj_step(self.model, self.data)
             if anchors is not None:
                 self._sliding(anchors, slip, spin)
@@ -199,7 +203,7 @@ class ClosedLoop:
         check_forces(command.forces, sensed.time)
         for i, finger in enumerate(command.fingers):
             self.joints.plan(i, finger.theta_dot * self.control_dt, self.substeps)
-        return command, self.sensors.read()
+        return command, self.sensors.latest
 
     def run(self, duration: float, on_tick: Callable[["ClosedLoop"], None] | None = None) -> RunLog:
         """Acquire the grasp on the weld, release it, and run the task for ``duration`` s;

@@ -268,6 +268,12 @@ class HandSensors:
         reading = self._buffer[0]
         return self._noisy(reading) if self.noise.active else reading
 
+    @property
+    def latest(self) -> HandReading:
+        """The true snapshot the last :meth:`sensed_reading` took (no second read of the
+        unchanged state)."""
+        return self._buffer[-1]
+
     def to_sensed_state(self, reading: HandReading) -> SensedState:
         """Convert a snapshot into the pipeline's :class:`SensedState` (η_i and F_i^m).
 
