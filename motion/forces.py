@@ -9,7 +9,7 @@ import numpy as np
 from grasp_forces import Contact, Grasp, solve
 
 from motion.compliance import fingertip_wrench
-from motion.contact_kinematics import R_psi3
+from motion.quality import _contacts
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates, ForceResult
 
@@ -18,13 +18,8 @@ def solver_contacts(obj: Surface, contacts: Sequence[ContactCoordinates], mu: fl
                     torsional_mu: float | None) -> list[Contact]:
     """grasp_forces Contacts at the current contacts, their frames being C_i = (L_f axes,
     z = inward normal), so the solver's x_i are in the frames used by Section 4."""
-    out = []
-    for eta in contacts:
-        geo = obj.local(eta.alpha_o)
-        R_oc = geo.frame @ R_psi3(eta.psi)       # g_oc = g_{o l_o} g_{l_o l_f} (force_frame)
-        out.append(Contact(geo.point, R_oc[:, 2], mu=mu, model=model,
-                           torsional_mu=torsional_mu, tangent=R_oc[:, 0]))
-    return out
+    return _contacts(obj, [eta.alpha_o for eta in contacts], [eta.psi for eta in contacts],
+                     mu, model, torsional_mu)
 
 
 class GraspForceGenerator:

@@ -13,9 +13,10 @@ from typing import Callable, Sequence
 import numpy as np
 
 from grasp_forces import Contact, Grasp
-from grasp_forces.contact import MODELS
+from grasp_forces.contact import MODEL_COLUMNS, MODELS, stacked_grasp_map
 
-from motion.rigid import cross
+from motion.contact_kinematics import R_psi3
+from motion.rigid import _cross3
 from motion.surfaces import Cylinder, Ellipsoid, Sphere, Surface
 
 _FLIP = np.array([1.0, -1.0, -1.0])
@@ -154,13 +155,22 @@ def characteristic_length(surface: Surface) -> float:
 
 def grasp_contacts(surface: Surface, alphas: Sequence[np.ndarray], model: str = "sf") -> list[Contact]:
     """grasp_forces Contacts at the object points c_o(α_{o_i}), normal −z (inward), first
-    tangent the Gauss frame's x; so the contact frames are [x, −y, −z] of the Gauss frames.
-    μ and μ_t are placeholders: the grasp map does not depend on them."""
+    tangent the Gauss frame's x; so the contact frames are [x, −y, −z] of the Gauss frames
+    (:func:`_contacts` with ψ = 0).  μ and μ_t are placeholders: the grasp map does not
+    depend on them."""
+    alphas = _alphas(alphas)
+    return _contacts(surface, alphas, [0.0] * len(alphas), 1.0, model, 1.0 if model == "sf" else None)
+
+
+def _contacts(surface: Surface, alphas, psis, mu, model: str, torsional_mu) -> list[Contact]:
+    """grasp_forces Contacts at c_o(α_{o_i}) with frames C_i = Gauss_o(α_{o_i}) R_ψᵢ³ (the axes
+    of L_f, z = the inward normal; g_oc of ``contact_kinematics.force_frame``)."""
     out = []
-    for a in alphas if _checked(alphas) else _alphas(alphas):
+    for a, psi in zip(alphas, psis):
         geo = surface.local(a)
-        out.append(Contact(geo.point, -geo.frame[:, 2], mu=1.0, model=model,
-                           torsional_mu=1.0 if model == "sf" else None, tangent=geo.frame[:, 0]))
+        R_oc = geo.frame @ R_psi3(psi)
+        out.append(Contact(geo.point, R_oc[:, 2], mu=mu, model=model,
+                           torsional_mu=torsional_mu, tangent=R_oc[:, 0]))
     return out
 
 
@@ -200,24 +210,13 @@ class GraspMapQuality(CallableQuality):
 
     def _grasp_map(self, alphas) -> np.ndarray:
         """:func:`grasp_map` from the surface's local geometry, without building a Grasp:
-        G_i = [R_c B_f; (p × R_c B_f + R_c B_m)/L] with R_c = [x, −y, −z] (MLS eq. 5.14)."""
-        inv_length = 1.0 / self.length
-        rows = _BASIS_ROWS[self.model]
-        columns = []
-        for a in alphas:
-            geo = self.surface.local(a)
-            p0, p1, p2 = geo.point.tolist()
-            (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = geo.frame.tolist()
-            axes = ((x0, x1, x2), (-y0, -y1, -y2), (-z0, -z1, -z2))
-            for r in rows:
-                if r < 3:                        # a force along axis r and its moment p × R_c e_r
-                    c0, c1, c2 = axes[r]
-                    columns.append((c0, c1, c2, (p1 * c2 - p2 * c1) * inv_length,
-                                    (p2 * c0 - p0 * c2) * inv_length, (p0 * c1 - p1 * c0) * inv_length))
-                else:                            # a moment about axis r − 3
-                    c0, c1, c2 = axes[r - 3]
-                    columns.append((0.0, 0.0, 0.0, c0 * inv_length, c1 * inv_length, c2 * inv_length))
-        return np.array(columns).T
+        ``grasp_forces.contact.stacked_grasp_map`` at frames R_c = [x, −y, −z], moment rows / L."""
+        geos = [self.surface.local(a) for a in alphas]
+        columns = [4 * i + c for i in range(len(geos)) for c in MODEL_COLUMNS[self.model]]
+        G = stacked_grasp_map(np.array([g.point for g in geos]),
+                              np.array([g.frame for g in geos]) * _FLIP, columns)
+        G[3:] *= 1.0 / self.length
+        return G
 
     def numerical_partials(self, alphas):
         """Central-difference partials (the CallableQuality ones), for checks."""
@@ -231,17 +230,18 @@ class GraspMapQuality(CallableQuality):
         uf0, uf1, uf2 = u[:3]
         um0, um1, um2 = (x / self.length for x in u[3:])
         v = Vt[-1].tolist()
-        rows = _BASIS_ROWS[self.model]
+        columns = MODEL_COLUMNS[self.model]
         partials = []
         offset = 0
         for a in alphas:
             geo = self.surface.local(a)
-            # B_f v_i and B_m v_i, flipped by S = diag(1, −1, −1): c.frame = [x, −y, −z] = E S.
-            vi = [0.0] * 6
-            for r, value in zip(rows, v[offset:offset + len(rows)]):
-                vi[r] = value
-            offset += len(rows)
-            sf, sm = (vi[0], -vi[1], -vi[2]), (vi[3], -vi[4], -vi[5])
+            # B_f v_i and B_m v_i (block columns f_x, f_y, f_n, m_n of stacked_grasp_map),
+            # flipped by S = diag(1, −1, −1): c.frame = [x, −y, −z] = E S.
+            vi = [0.0] * 4
+            for c, value in zip(columns, v[offset:offset + len(columns)]):
+                vi[c] = value
+            offset += len(columns)
+            sf, sm = (vi[0], -vi[1], -vi[2]), (0.0, 0.0, -vi[3])
             E = geo.frame.tolist()
             (km00, km01), (km10, km11) = (geo.curvature @ geo.metric).tolist()    # [x y]ᵀ ∂z/∂α
             tm = (geo.torsion @ geo.metric).tolist()                             # yᵀ ∂x/∂α
@@ -256,7 +256,7 @@ class GraspMapQuality(CallableQuality):
                 # ∂[x y z]/∂α_j = [x y z] D_j, D_j = [[0, −t, k0], [t, 0, k1], [−k0, −k1, 0]].
                 df = _frame_apply(E, _skew_apply(t, k0, k1, sf))
                 dE = _frame_apply(E, _skew_apply(t, k0, k1, sm))
-                c1, c2 = _cross(c_alpha[j], fR), _cross(p, df)
+                c1, c2 = _cross3(c_alpha[j], fR), _cross3(p, df)
                 d[j] = (uf0 * df[0] + uf1 * df[1] + uf2 * df[2]
                         + um0 * (c1[0] + c2[0] + dE[0]) + um1 * (c1[1] + c2[1] + dE[1])
                         + um2 * (c1[2] + c2[2] + dE[2]))
@@ -275,10 +275,6 @@ class GraspMapQuality(CallableQuality):
         return f, self._metric_gradient(_alphas(alphas), partials)
 
 
-#: The twist row of each column of a contact model's basis B_i (its columns are unit vectors).
-_BASIS_ROWS = {name: [int(np.argmax(col)) for col in model.basis.T] for name, model in MODELS.items()}
-
-
 def _frame_apply(E, w) -> tuple[float, float, float]:
     """E w for a 3×3 nested list E and a 3-vector w."""
     return tuple(r[0] * w[0] + r[1] * w[1] + r[2] * w[2] for r in E)
@@ -288,6 +284,3 @@ def _skew_apply(t: float, k0: float, k1: float, w) -> tuple[float, float, float]
     """D w with D = [[0, −t, k0], [t, 0, k1], [−k0, −k1, 0]]."""
     return -t * w[1] + k0 * w[2], t * w[0] + k1 * w[2], -k0 * w[0] - k1 * w[1]
 
-
-def _cross(a, b) -> tuple[float, float, float]:
-    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]

@@ -18,8 +18,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from motion.rigid import cross
-
 
 def _alpha(alpha) -> np.ndarray:
     a = np.asarray(alpha, dtype=float)
