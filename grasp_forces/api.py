@@ -16,6 +16,11 @@ from grasp_forces.registry import MethodInfo, get_method
 CHECK_TOL = 1e-6
 
 
+def acceptance_tol(wrench: np.ndarray) -> float:
+    """The absolute tolerance of the acceptance check for ``wrench``: CHECK_TOL · (1 + ‖w‖)."""
+    return CHECK_TOL * (1.0 + norm(wrench))
+
+
 def objective_value(problem: ForceProblem, x: np.ndarray) -> float | None:
     """The objectives the library evaluates itself: Σ f_n and xᵀWx."""
     if problem.objective == "min_normal":
@@ -168,7 +173,7 @@ def solve(
         raise ValueError(f"weights: only the 'min_norm' objective takes weights, not {objective!r}")
     user_wrench = finite_vector(wrench, 6, "wrench")
     user_wrench.setflags(write=False)
-    tol = CHECK_TOL * (1.0 + norm(user_wrench))
+    tol = acceptance_tol(user_wrench)
     unreachable = grasp.unreachable(user_wrench)
     # Within tolerance, drop the unreachable part: every backend then gets consistent
     # equalities (a rank-deficient G x = w with a tiny inconsistency stalls some solvers).

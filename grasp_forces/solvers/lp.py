@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from grasp_forces._validate import positive_int, tolerance
-from grasp_forces.api import CHECK_TOL
+from grasp_forces.api import acceptance_tol
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.pyramid import Pyramid, check_options
 from grasp_forces.registry import register_method
@@ -36,7 +36,7 @@ def pyramid_check(result: BackendResult, problem: ForceProblem, pyramid: Pyramid
         return result
     margin = pyramid.margin(result.x)
     result.info["pyramid_margin"] = margin
-    tol = CHECK_TOL * (1.0 + float(np.linalg.norm(problem.wrench)))
+    tol = acceptance_tol(problem.wrench)
     if not margin >= -tol:
         result.status = "error"
         result.message += f"; rejected: friction pyramid violated by {-margin:.3e} N"

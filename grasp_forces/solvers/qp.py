@@ -31,10 +31,12 @@ import qpsolvers
 import scipy.sparse as sp
 
 from grasp_forces._validate import boolean, positive_int, tolerance
-from grasp_forces.api import CHECK_TOL
+from grasp_forces.api import acceptance_tol
+from grasp_forces.conic import upper_csc
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.pyramid import Pyramid, check_options
 from grasp_forces.registry import register_method
+from grasp_forces.solvers._cvxpy import solver_options as cvxpy_solver_options
 from grasp_forces.solvers.lp import pyramid_check, solve_pyramid_lp
 
 #: Backends that use a warm start (primal and dual; see the module docstring).
@@ -47,12 +49,10 @@ def tolerance_options(solver: str, tol: float, max_iter: int) -> dict:
         return {"eps_abs": tol, "eps_rel": tol, "polishing": True, "max_iter": max_iter, "raise_error": False}
     if solver == "proxqp":
         return {"eps_abs": tol, "eps_rel": tol, "max_iter": max_iter}
-    if solver == "scs":
+    if solver == "scs":  # max_iter as given (cvxpy's SCS path raises it to 10⁵)
         return {"eps_abs": tol, "eps_rel": tol, "max_iters": max_iter}
-    if solver == "clarabel":
-        return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol, "max_iter": max_iter}
-    if solver == "ecos":
-        return {"abstol": tol, "reltol": tol, "feastol": tol, "max_iters": max_iter}
+    if solver in ("clarabel", "ecos"):  # the solvers' own option names, the same through cvxpy
+        return cvxpy_solver_options(solver.upper(), tol, max_iter)
     if solver == "highs":
         return {"primal_feasibility_tolerance": tol, "dual_feasibility_tolerance": tol}
     if solver == "daqp":
@@ -78,7 +78,7 @@ def _solve_osqp(problem: ForceProblem, C, d, options: dict, verbose: bool):
     import osqp
 
     m = problem.grasp.m
-    P = sp.triu(sp.csc_matrix(2.0 * problem.weight_matrix()), format="csc")
+    P = upper_csc(2.0 * problem.weight_matrix())
     A = sp.vstack((sp.csc_matrix(problem.G), C), format="csc")
     lower = np.concatenate((problem.wrench, np.full(C.shape[0], -np.inf)))
     upper = np.concatenate((problem.wrench, d))
@@ -152,7 +152,7 @@ def solve_qp(
         return _not_found(problem, pyramid, solver, backend_status or "not found")
     x = np.asarray(x, float)
     residual = float(np.linalg.norm(problem.G @ x - problem.wrench))
-    if residual > CHECK_TOL * (1.0 + float(np.linalg.norm(problem.wrench))):  # DAQP "solves" infeasible QPs
+    if residual > acceptance_tol(problem.wrench):  # DAQP "solves" infeasible QPs
         return _not_found(problem, pyramid, solver, f"returned x with ‖Gx − w‖ = {residual:.3e}")
     info = {"backend": "osqp" if solver == "osqp" else f"qpsolvers/{solver}", "facets": facets,
             "approximation": approximation, "warm_started": solver in WARM_STARTABLE and problem.warm_duals is not None}

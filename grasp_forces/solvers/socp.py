@@ -22,7 +22,7 @@ import scipy.sparse as sp
 
 from grasp_forces._validate import boolean, choice, positive_int, tolerance
 from grasp_forces.cones import soc_map
-from grasp_forces.conic import assemble, solve_conic
+from grasp_forces.conic import assemble, solve_conic, upper_csc
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.registry import register_method
 from grasp_forces.solvers._cvxpy import run as run_cvxpy
@@ -72,7 +72,7 @@ def conic_data(problem: ForceProblem):
     b[:6] = problem.wrench
     if problem.objective == "min_normal":
         return None, data.q_normal, data.A, b, data.cones
-    P = data.P_identity if problem.weights is None else sp.triu(sp.csc_matrix(2.0 * problem.weights), format="csc")
+    P = data.P_identity if problem.weights is None else upper_csc(2.0 * problem.weights)
     return P, data.q_zero, data.A, b, data.cones
 
 
