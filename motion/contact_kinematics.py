@@ -17,20 +17,7 @@ from motion.rigid import _adjoint_inverse_apply, inverse, pose, relative_body_ve
 from motion.surfaces import Plane, Sphere, Surface
 from motion.types import ContactCoordinates
 
-#: R_0 of eq. (5): the 2-D rotation by −π/2.
-R0 = np.array([[0.0, 1.0], [-1.0, 0.0]])
-
-#: B^c of eq. (5): the rolling directions ω_x, ω_y of a twist.
-B_ROLL = np.zeros((6, 2))
-B_ROLL[3, 0] = B_ROLL[4, 1] = 1.0
-
 CONTACT_MODELS = tuple(MODELS)   # ("fp", "pcwf", "sf"), grasp_forces' contact models
-
-
-def R_psi(psi: float) -> np.ndarray:
-    """R_ψ = [[cos ψ, −sin ψ], [−sin ψ, −cos ψ]] (MLS eq. 5.17; symmetric, self-inverse)."""
-    c, s = math.cos(psi), math.sin(psi)
-    return np.array([[c, -s], [-s, -c]])
 
 
 def R_psi3(psi: float) -> np.ndarray:
@@ -88,12 +75,6 @@ def finger_to_object_contact(finger: Surface, eta: ContactCoordinates) -> np.nda
     g = finger_contact_frame(finger, eta)
     g[:3, :3] = g[:3, :3] @ R_psi3(eta.psi)
     return g
-
-
-def relative_curvature(obj: Surface, finger: Surface, eta: ContactCoordinates) -> np.ndarray:
-    """K_f + K̃_o with K̃_o = R_ψ K_o R_ψ (MLS eq. 5.21)."""
-    K, _ = _relative_curvature(obj.local(eta.alpha_o), finger.local(eta.alpha_f), eta.psi)
-    return np.array(K).reshape(2, 2)
 
 
 # 2×2 matrices in the hot paths are row-major 4-tuples of floats (a, b, c, d) = [[a, b], [c, d]].
@@ -161,26 +142,6 @@ def _montana(geo_o, geo_f, psi: float, V) -> tuple:
     (tf0, tf1), (to0, to1) = geo_f.torsion.tolist(), geo_o.torsion.tolist()
     psi_dot = wz + tf0 * f0 + tf1 * f1 + to0 * o0 + to1 * o1
     return _solve2(Mf, f0, f1), _solve2(Mo, o0, o1), float(psi_dot)
-
-
-def rolling_velocity(obj: Surface, finger: Surface, eta: ContactCoordinates, alpha_o_dot) -> np.ndarray:
-    """(ω_x, ω_y) = R_0 (K_f + K̃_o) R_ψ M_o α̇_o: the pure rolling V_{l_o l_f} = B^c ω that
-    moves the object contact at rate α̇_o (Montana with v = 0, ω_z = 0; notes §2)."""
-    a = np.asarray(alpha_o_dot, dtype=float)
-    geo_o, geo_f = obj.local(eta.alpha_o), finger.local(eta.alpha_f)
-    K, Rp = _relative_curvature(geo_o, geo_f, eta.psi)
-    return R0 @ np.array(K).reshape(2, 2) @ np.array(Rp).reshape(2, 2) @ geo_o.metric @ a
-
-
-def rolling_rates(obj: Surface, finger: Surface, eta: ContactCoordinates, alpha_o_dot) -> tuple:
-    """Rolling relations (notes §2): M_f α̇_f = R_ψ M_o α̇_o and
-    ψ̇ = T_f M_f α̇_f + T_o M_o α̇_o; returns (α̇_f, ψ̇)."""
-    a_o = np.asarray(alpha_o_dot, dtype=float)
-    geo_o, geo_f = obj.local(eta.alpha_o), finger.local(eta.alpha_f)
-    Mo, Mf = geo_o.metric, geo_f.metric
-    a_f = np.linalg.solve(Mf, R_psi(eta.psi) @ Mo @ a_o)
-    psi_dot = geo_f.torsion @ Mf @ a_f + geo_o.torsion @ Mo @ a_o
-    return a_f, float(psi_dot)
 
 
 def rolling_operator(obj: Surface, finger: Surface, eta: ContactCoordinates) -> np.ndarray:

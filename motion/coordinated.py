@@ -32,17 +32,6 @@ LAWS = ("coordinated", "individual")
 RESOLUTIONS = ("contact", "fingertip", "joint")
 
 
-def object_twist_at_contact(obj: Surface, eta: ContactCoordinates, V_po) -> np.ndarray:
-    """a = Ad_{g_{l_o o}} V_po: the object body twist written in L_o (eq. 3)."""
-    geo = obj.local(eta.alpha_o)
-    return _adjoint_inverse_apply_rp(geo.frame, geo.point, np.asarray(V_po, dtype=float))
-
-
-def coordinated_local_twist(a, T, alpha_o_dot) -> np.ndarray:
-    """Ṽ_{pf_i} = Ad_{g_{l_o o}} V_po − T_i α̇_{o_i} (eq. 5, corrected T_i)."""
-    return np.asarray(a) - T @ np.asarray(alpha_o_dot)
-
-
 def individual_fingertip_twist(B, Ad_lo_f, a, resolution: str, jacobian=None) -> np.ndarray:
     """V_pf solving eq. (4), Bᵀ Ad_{g_{l_o f}} V_pf = Bᵀ a, by minimum norm in the chosen space."""
     rhs = B.T @ a

@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from motion.rigid import _adjoint_apply, _exp_se3, _log_se3, check_pose, cross, exp_se3, inverse, log_se3
+from motion.rigid import _adjoint_apply, _exp_se3, _log_se3, check_pose, cross, inverse, log_se3
 from motion.types import ObjectTarget
 
 GRAVITY = np.array([0.0, 0.0, -9.81])

@@ -35,10 +35,6 @@ class _Checked(list):
     """A list of α already checked by _alphas (internal: avoids re-checking per call)."""
 
 
-def _checked(alphas) -> bool:
-    return type(alphas) is _Checked
-
-
 class QualityFunction(ABC):
     """f : R^{2k} → R on the object contact coordinates (eq. 6); larger is better."""
 
@@ -185,7 +181,7 @@ def grasp_map(surface: Surface, alphas: Sequence[np.ndarray], model: str = "sf",
     return G
 
 
-class GraspMapQuality(CallableQuality):
+class GraspMapQuality(QualityFunction):
     """k-finger quality: the smallest singular value σ_min of the moment-scaled grasp map
     G(α_o) — the distance of the grasp to losing the ability to resist some wrench (Li &
     Sastry 1988).  ``length`` (m) divides the moment rows; pass the object's scale
@@ -193,19 +189,18 @@ class GraspMapQuality(CallableQuality):
 
     Partials are analytic, ∂σ_min/∂α = uᵀ (∂G/∂α) v with (u, v) the singular pair of
     σ_min (where σ_min is simple); ∂G/∂α follows from the surface's metric, curvature and
-    torsion (the derivatives of the Gauss frame).  ``step`` is kept for compatibility and
-    only used by :meth:`numerical_partials`."""
+    torsion (the derivatives of the Gauss frame)."""
 
-    def __init__(self, surface: Surface, model: str = "sf", length: float = 1.0, step: float = 1e-6):
+    def __init__(self, surface: Surface, model: str = "sf", length: float = 1.0):
         if not length > 0.0:
             raise ValueError("length must be positive")
         if model not in MODELS:
             raise ValueError(f"model must be one of {tuple(MODELS)}, got {model!r}")
         self.model = model
         self.length = float(length)
-        super().__init__(surface, self._sigma_min, step)
+        super().__init__(surface)
 
-    def _sigma_min(self, alphas):
+    def value(self, alphas):
         return float(np.linalg.svd(self._grasp_map(_alphas(alphas)), compute_uv=False)[-1])
 
     def _grasp_map(self, alphas) -> np.ndarray:
@@ -217,10 +212,6 @@ class GraspMapQuality(CallableQuality):
                               np.array([g.frame for g in geos]) * _FLIP, columns)
         G[3:] *= 1.0 / self.length
         return G
-
-    def numerical_partials(self, alphas):
-        """Central-difference partials (the CallableQuality ones), for checks."""
-        return super().partials(alphas)
 
     def _value_and_partials(self, alphas):
         alphas = _alphas(alphas)
@@ -262,10 +253,6 @@ class GraspMapQuality(CallableQuality):
                         + um2 * (c1[2] + c2[2] + dE[2]))
             partials.append(d)
         return float(s[-1]), partials
-
-    def value_and_partials(self, alphas):
-        """(σ_min, ∂σ_min/∂α_{o_i}) from one grasp map and one SVD."""
-        return self._value_and_partials(alphas)
 
     def partials(self, alphas):
         return self._value_and_partials(alphas)[1]

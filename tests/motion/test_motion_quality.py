@@ -6,7 +6,7 @@ import pytest
 
 from motion.coordinated import CoordinatedMotionGenerator
 from motion.kinematics import SerialChain, revolute_twist
-from motion.quality import GraspMapQuality, characteristic_length, grasp_map
+from motion.quality import CallableQuality, GraspMapQuality, characteristic_length, grasp_map
 from motion.surfaces import Cylinder, Ellipsoid, Plane, Sphere
 
 ALPHAS = [np.array([0.3, 0.2]), np.array([-0.2, 2.0]), np.array([0.1, -2.2])]
@@ -38,8 +38,8 @@ def test_grasp_map_and_analytic_gradient(surface, model):
     sigma = np.linalg.svd(reference_grasp_map(surface, ALPHAS, model, L), compute_uv=False)[-1]
     assert q.value(ALPHAS) == pytest.approx(sigma, rel=1e-12)
     # Analytic partials against central differences of the value.
-    np.testing.assert_allclose(np.concatenate(q.partials(ALPHAS)),
-                               np.concatenate(q.numerical_partials(ALPHAS)), atol=1e-8)
+    numerical = CallableQuality(surface, q.value).partials(ALPHAS)
+    np.testing.assert_allclose(np.concatenate(q.partials(ALPHAS)), np.concatenate(numerical), atol=1e-8)
     f, grad = q.value_and_gradient(ALPHAS)
     assert f == pytest.approx(q.value(ALPHAS), rel=1e-13)
     for g, h in zip(grad, q.gradient(ALPHAS)):
