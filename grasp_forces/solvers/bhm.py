@@ -67,7 +67,10 @@ class GraspData:
 
     The rank is the grasp's own (:attr:`grasp_forces.Grasp.rank`, the package's one rank
     rule). At rank 6 nothing is rotated (no SVD); below it, the rows are reduced to the r
-    independent combinations U_rᵀ G from an SVD. The pseudo-inverse, needed only for the
+    independent combinations U_rᵀ G, U_r from the grasp's cached SVD of G (G_u has the
+    same range: its columns are G's, scaled, plus zero pads). The wrench reaching the
+    backend is already in range(G) (:func:`grasp_forces.solve` projects it or answers
+    "infeasible"), so U_rᵀ loses nothing. The pseudo-inverse, needed only for the
     feasible start, is computed on first use.
     """
 
@@ -82,8 +85,7 @@ class GraspData:
             self.U_r = None  # no rotation: w_r = w
             self.G_x, self.G_u = G, G_u
         else:
-            U = np.linalg.svd(G_u)[0]
-            self.U_r = U[:, :r].T.copy()
+            self.U_r = grasp._svd[0][:, :r].T.copy()
             self.G_x = self.U_r @ G
             self.G_u = self.U_r @ G_u
         self.kkt, self.h_index = struct.kkt_layout(r)
@@ -114,10 +116,6 @@ class GraspData:
     def reduce(self, wrench: np.ndarray) -> np.ndarray:
         """w_r = U_rᵀ w, the wrench in the independent rows (w itself at rank 6)."""
         return wrench if self.U_r is None else self.U_r @ wrench
-
-    def off_range(self, wrench: np.ndarray, w_r: np.ndarray) -> float:
-        """Distance of w from range G (0 at full rank)."""
-        return float(np.linalg.norm(wrench - self.U_r.T @ w_r)) if self.rank < 6 else 0.0
 
 
 _GRASP_DATA: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -227,19 +225,6 @@ def _check_options(tol, max_iter, history) -> tuple[float, int]:
 
 def _infeasible(problem: ForceProblem, reason: str) -> BackendResult:
     return BackendResult(np.full(problem.grasp.m, np.nan), "infeasible", reason)
-
-
-def _prepare(problem: ForceProblem, W_p, W_i):
-    """(data, objective, U_rᵀw) or a ready "infeasible" BackendResult when w ∉ range G."""
-    data = grasp_data(problem.grasp)
-    obj = data.objective(W_p, W_i)
-    w_r = data.reduce(problem.wrench)
-    off_range = data.off_range(problem.wrench, w_r)
-    if off_range and off_range > 1e-9 * (1.0 + norm(problem.wrench)):
-        return _infeasible(
-            problem, f"the wrench is not in the range of the grasp map (rank G = {data.rank}; distance {off_range:.3g})"
-        )
-    return data, obj, w_r
 
 
 def _result(data, u, phi, status, message, iterations, how, history) -> BackendResult:
@@ -409,12 +394,10 @@ def _bhm_method(name: str, description: str):
 
 
 def _setup(problem: ForceProblem, W_p, W_i, tol, max_iter, history):
-    """The options both methods share, checked: (data, objective, U_rᵀw, tol, max_iter), or a ready BackendResult."""
+    """The options both methods share, checked, and the per-grasp data: (data, objective, U_rᵀw, tol, max_iter)."""
     tol, max_iter = _check_options(tol, max_iter, history)
-    prepared = _prepare(problem, W_p, W_i)
-    if isinstance(prepared, BackendResult):
-        return prepared
-    return (*prepared, tol, max_iter)
+    data = grasp_data(problem.grasp)
+    return data, data.objective(W_p, W_i), data.reduce(problem.wrench), tol, max_iter
 
 
 @_bhm_method("bhm", "Buss–Hashimoto–Moore projected gradient flow on P ≻ 0 (paper eq. 21)")
@@ -432,10 +415,7 @@ def solve_bhm(
     """The gradient flow (21); ``projection`` ``"reduced"`` (default), ``"block"`` or ``"direct"``, ``step`` rule ``"bb"`` or ``"doubling"``."""
     choice(projection, "projection", PROJECTIONS)
     choice(step, "step", STEP_RULES)
-    prepared = _setup(problem, W_p, W_i, tol, max_iter, history)
-    if isinstance(prepared, BackendResult):
-        return prepared
-    data, obj, w_r, tol, max_iter = prepared
+    data, obj, w_r, tol, max_iter = _setup(problem, W_p, W_i, tol, max_iter, history)
     u, how = feasible_start(problem, data, obj, w_r)
     if u is None:
         return _infeasible(problem, how)
@@ -457,10 +437,7 @@ def solve_bhm_newton(
     history: bool = False,
 ) -> BackendResult:
     """Damped Newton on Φ(P(x)) with G x = w; warm-started, a few iterations per tick."""
-    prepared = _setup(problem, W_p, W_i, tol, max_iter, history)
-    if isinstance(prepared, BackendResult):
-        return prepared
-    data, obj, w_r, tol, max_iter = prepared
+    data, obj, w_r, tol, max_iter = _setup(problem, W_p, W_i, tol, max_iter, history)
     restart = None
     u = None if problem.warm_start is None else data.struct.u_from_x(problem.warm_start)
     state = None if u is None else interior(data.struct, u, data.f_max_list)
