@@ -24,6 +24,11 @@ def fingertip_wrench(finger: Surface, eta: ContactCoordinates, x, model: str) ->
     x = np.asarray(x, dtype=float)
     if x.shape != (B.shape[1],):
         raise ValueError(f"x must have {B.shape[1]} components for model {model!r}, got {x.shape}")
+    return _fingertip_wrench(finger, eta, x, B)
+
+
+def _fingertip_wrench(finger: Surface, eta: ContactCoordinates, x: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """:func:`fingertip_wrench` with the model's basis B resolved and x of its size."""
     # Ad^T_{g⁻¹} (f, τ) = (R f, p × R f + R τ) for g = g_{f l_f} = (R, p).
     geo = finger.local(eta.alpha_f)
     w = B @ x

@@ -105,15 +105,15 @@ def _R_psi2(psi: float) -> tuple:
     return c, -s, -s, -c
 
 
-def _relative_curvature(geo_o, geo_f, psi: float) -> tuple[tuple, tuple]:
-    """(K_f + K̃_o, R_ψ) as 2×2 tuples; ValueError where the surfaces osculate."""
+def _relative_curvature(geo_o, geo_f, psi: float) -> tuple[tuple, tuple, tuple]:
+    """(K_f + K̃_o, R_ψ, K̃_o = R_ψ K_o R_ψ) as 2×2 tuples; ValueError where the surfaces osculate."""
     Rp = _R_psi2(psi)
     Ko = _mul2(_mul2(Rp, _flat2(geo_o.curvature)), Rp)
     K = tuple(f + o for f, o in zip(_flat2(geo_f.curvature), Ko))
     det = K[0] * K[3] - K[1] * K[2]
     if abs(det) < 1e-12 * max(1.0, max(abs(k) for k in K) ** 2):
         raise ValueError("K_f + K~_o is singular: the surfaces osculate (e.g. plane on plane)")
-    return K, Rp
+    return K, Rp, Ko
 
 
 def montana(obj: Surface, finger: Surface, eta: ContactCoordinates, V_lolf) -> tuple:
@@ -132,8 +132,7 @@ def _montana(geo_o, geo_f, psi: float, V) -> tuple:
     """Montana's equations in floats: M_f α̇_f = K⁻¹(ω' − K̃_o v), M_o α̇_o = R_ψ K⁻¹(ω' + K_f v)
     with K = K_f + K̃_o, ω' = (−ω_y, ω_x), and ψ̇ = ω_z + T_f M_f α̇_f + T_o M_o α̇_o."""
     v0, v1, _, wx, wy, wz = V
-    K, Rp = _relative_curvature(geo_o, geo_f, psi)
-    Ko = _mul2(_mul2(Rp, _flat2(geo_o.curvature)), Rp)
+    K, Rp, Ko = _relative_curvature(geo_o, geo_f, psi)
     k0, k1 = _apply2(Ko, v0, v1)
     f0, f1 = _solve2(K, -wy - k0, wx - k1)                   # M_f α̇_f
     k0, k1 = _apply2(_flat2(geo_f.curvature), v0, v1)
@@ -155,7 +154,7 @@ def rolling_operator(obj: Surface, finger: Surface, eta: ContactCoordinates) -> 
 
 def _rolling_block(geo_o, geo_f, psi: float) -> tuple:
     """Rows 3–4 of T_i, −R_ψ R_0 (K_f + K̃_o) R_ψ M_o (−B^c (…)), as a 2×2 tuple."""
-    K, Rp = _relative_curvature(geo_o, geo_f, psi)
+    K, Rp, _ = _relative_curvature(geo_o, geo_f, psi)
     a, b, c, d = _mul2(_mul2(_mul2(Rp, (0.0, 1.0, -1.0, 0.0)), K), _mul2(Rp, _flat2(geo_o.metric)))
     return -a, -b, -c, -d
 

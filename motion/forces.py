@@ -8,7 +8,8 @@ from typing import Sequence
 import numpy as np
 from grasp_forces import Contact, Grasp, solve
 
-from motion.compliance import fingertip_wrench
+from motion.compliance import _fingertip_wrench
+from motion.contact_kinematics import wrench_basis
 from motion.quality import _contacts
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates, ForceResult
@@ -36,6 +37,7 @@ class GraspForceGenerator:
         self.object_surface = object_surface
         self.fingertip_surfaces = list(fingertip_surfaces)
         self.mu, self.model, self.torsional_mu = mu, model, torsional_mu
+        self._basis = wrench_basis(model)       # B_i, resolved (and the model checked) once
         self.method, self.objective, self.options = method, objective, options
         self.previous = None
 
@@ -53,7 +55,7 @@ class GraspForceGenerator:
         solve_time = time.perf_counter() - start
         self.previous = sol
         xs = sol.contact_forces
-        wrenches = [fingertip_wrench(f, eta, x, self.model) if sol.success else np.full(6, np.nan)
+        wrenches = [_fingertip_wrench(f, eta, x, self._basis) if sol.success else np.full(6, np.nan)
                     for f, eta, x in zip(self.fingertip_surfaces, contacts, xs)]
         return ForceResult(contact_forces=xs, fingertip_wrenches=wrenches, success=bool(sol.success),
                            status=str(sol.status), message=str(sol.message), solve_time=solve_time)

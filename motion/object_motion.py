@@ -33,9 +33,10 @@ def gravity_wrench(R_po, mass: float, com=(0.0, 0.0, 0.0), gravity=GRAVITY) -> n
     return np.concatenate([f, cross(np.asarray(com, dtype=float), f)])
 
 
-def tracking_twist(g_po, g_d, V_d, gain: float) -> np.ndarray:
-    """V_po^d = Ad_{g_e} V_d + k_p log(g_e)^∨, g_e = g_po⁻¹ g_d."""
-    g_e = inverse(g_po) @ g_d
+def tracking_twist(g_po, g_d, V_d, gain: float, g_op=None) -> np.ndarray:
+    """V_po^d = Ad_{g_e} V_d + k_p log(g_e)^∨, g_e = g_po⁻¹ g_d (``g_op``: g_po⁻¹, where the
+    caller has it already)."""
+    g_e = (inverse(g_po) if g_op is None else g_op) @ g_d
     return _adjoint_apply(g_e, np.asarray(V_d, dtype=float)) + gain * _log_se3(g_e)
 
 
@@ -67,11 +68,15 @@ class ObjectMotionGenerator(ABC):
 
     def target(self, t: float, g_po) -> ObjectTarget:
         g_po = check_pose(g_po, "g_po")
+        return self._target(t, g_po, inverse(g_po))
+
+    def _target(self, t: float, g_po: np.ndarray, g_op: np.ndarray) -> ObjectTarget:
+        """:meth:`target` for a pose already checked (a SensedState's) and its inverse g_op."""
         if self.start_pose is None:
             self.start_pose = g_po.copy()
         g_d, V_d = self.reference(float(t) - self.t0)
         wrench = gravity_wrench(g_po[:3, :3], self.mass, self.com, self.gravity) + self.task_wrench
-        return ObjectTarget(pose=g_d, twist=tracking_twist(g_po, g_d, V_d, self.gain), wrench=wrench)
+        return ObjectTarget(pose=g_d, twist=tracking_twist(g_po, g_d, V_d, self.gain, g_op), wrench=wrench)
 
 
 class StraightLineMotion(ObjectMotionGenerator):

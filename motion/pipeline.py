@@ -14,6 +14,7 @@ from typing import Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from motion.contact_kinematics import contact_from_tactile
+from motion.object_motion import ObjectMotionGenerator
 from motion.rigid import inverse
 from motion.surfaces import Surface
 from motion.types import (ContactCoordinates, ControlCommand, CoordinatedMotion, FingerCommand,
@@ -72,10 +73,13 @@ class InverseKinematics(Protocol):
         """(θ_cmd, θ̇): joint rates realising the body twist, and θ + θ̇ dt within limits."""
 
 
-def sensed_contacts(obj: Surface, fingertips: Sequence[Surface], sensed: SensedState) -> list[ContactCoordinates]:
+def sensed_contacts(obj: Surface, fingertips: Sequence[Surface], sensed: SensedState,
+                    g_op: np.ndarray | None = None) -> list[ContactCoordinates]:
     """η_i of every finger: as sensed, or from raw tactile data (contact point and inward
-    normal in O) through the surfaces' inverse Gauss maps."""
-    g_op = inverse(sensed.g_po)
+    normal in O) through the surfaces' inverse Gauss maps (``g_op``: g_po⁻¹, where the
+    caller has it already)."""
+    if g_op is None:
+        g_op = inverse(sensed.g_po)
     out = []
     for surface, f in zip(fingertips, sensed.fingers):
         if f.eta is not None:
@@ -144,9 +148,12 @@ class CoSAM2Pipeline:
         dt = float(dt)
         if not np.isfinite(dt) or dt <= 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
-        contacts = sensed_contacts(self.object_surface, self.fingertip_surfaces, sensed)
+        g_op = inverse(sensed.g_po)      # sensed.g_po was checked by SensedState
+        contacts = sensed_contacts(self.object_surface, self.fingertip_surfaces, sensed, g_op)
         t0 = clock()
-        target = self.object_motion.target(sensed.time, sensed.g_po)
+        om = self.object_motion
+        target = (om._target(sensed.time, sensed.g_po, g_op) if isinstance(om, ObjectMotionGenerator)
+                  else om.target(sensed.time, sensed.g_po))
         t1 = clock()
         jacobians = [self._jacobian(i, f) for i, f in enumerate(sensed.fingers)]
         t2 = clock()

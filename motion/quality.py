@@ -258,8 +258,9 @@ class GraspMapQuality(QualityFunction):
         return self._value_and_partials(alphas)[1]
 
     def value_and_gradient(self, alphas):
+        alphas = _alphas(alphas)                 # checked once: _value_and_partials reuses it
         f, partials = self._value_and_partials(alphas)
-        return f, self._metric_gradient(_alphas(alphas), partials)
+        return f, self._metric_gradient(alphas, partials)
 
 
 def _frame_apply(E, w) -> tuple[float, float, float]:
