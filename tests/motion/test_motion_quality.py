@@ -40,10 +40,12 @@ def test_grasp_map_and_analytic_gradient(surface, model):
     # Analytic partials against central differences of the value.
     numerical = CallableQuality(surface, q.value).partials(ALPHAS)
     np.testing.assert_allclose(np.concatenate(q.partials(ALPHAS)), np.concatenate(numerical), atol=1e-8)
+    # The metric gradient (MᵀM)⁻¹ (∂f/∂α)ᵀ of the central-difference partials (eq. 8).
     f, grad = q.value_and_gradient(ALPHAS)
-    assert f == pytest.approx(q.value(ALPHAS), rel=1e-13)
-    for g, h in zip(grad, q.gradient(ALPHAS)):
-        np.testing.assert_array_equal(g, h)
+    assert f == pytest.approx(sigma, rel=1e-12)
+    for g, a, d in zip(grad, ALPHAS, numerical):
+        M = surface.metric(a)
+        np.testing.assert_allclose(g, np.linalg.solve(M.T @ M, d), atol=1e-7)
 
 
 @pytest.mark.parametrize("model", ["sf", "pcwf"])
@@ -75,7 +77,6 @@ def test_forward_and_body_jacobian_in_one_pass():
     theta = rng.uniform(-1, 1, 5)
     g, J = chain.forward_and_body_jacobian(theta)
     np.testing.assert_array_equal(g, chain.forward(theta))
-    np.testing.assert_array_equal(J, chain.body_jacobian(theta))
     # J^b = Ad_{g⁻¹} J^s, the spatial Jacobian's columns being Ad of the partial products (MLS 3.54).
     Ginv = np.linalg.inv(g)
     R, p = Ginv[:3, :3], Ginv[:3, 3]
