@@ -8,30 +8,25 @@ import numpy as np
 
 
 def finite_array(value, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """A float copy of ``value`` (of ``shape`` when given), all finite."""
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{name}: expected numbers, got {value!r}") from None
     if shape is not None and array.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    # NaN or inf makes xᵀx non-finite; a finite xᵀx proves every entry finite (one dot
+    # product, the hot path's check). Only when it overflows (|x| ≳ 1e154) or an entry is
+    # not finite does the elementwise test run.
+    flat = array.reshape(-1)
+    if not math.isfinite(flat.dot(flat)) and not np.isfinite(flat).all():
         raise ValueError(f"{name}: contains NaN or inf")
     return array
 
 
 def finite_vector(value, size: int, name: str) -> np.ndarray:
-    """A float copy of a ``size``-vector, all finite (the hot path's check: one dot product)."""
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected numbers, got {value!r}") from None
-    if array.shape != (size,):
-        raise ValueError(f"{name}: expected shape {(size,)}, got {array.shape}")
-    # NaN or inf makes xᵀx non-finite; a finite xᵀx proves every entry finite. Only when it
-    # overflows (|x| ≳ 1e154) or an entry is not finite does the elementwise test run.
-    if not math.isfinite(array.dot(array)) and not np.isfinite(array).all():
-        raise ValueError(f"{name}: contains NaN or inf")
-    return array
+    """A float copy of a ``size``-vector, all finite."""
+    return finite_array(value, name, (size,))
 
 
 def norm(vector: np.ndarray) -> float:

@@ -48,7 +48,7 @@ class ConeMargins:
 
     def __init__(self, contacts: Sequence[Contact], offsets: np.ndarray):
         k = len(contacts)
-        pad = int(offsets[-1])  # index of an appended zero, for missing components
+        self.pad = pad = int(offsets[-1])  # index of an appended zero, for missing components
         self.normal = np.empty(k, dtype=int)
         self.tangential = np.full((k, 3), pad, dtype=int)
         self.tangential_scale = np.zeros((k, 3))
@@ -79,20 +79,18 @@ class ConeMargins:
         return np.minimum(margin, self.f_max - f_n)
 
 
-def margin_terms(contacts: Sequence[Contact], offsets) -> tuple:
-    """The data of :class:`ConeMargins` per contact as plain numbers, for :func:`min_cone_margin`:
+def margin_terms(margins: ConeMargins) -> tuple:
+    """The data of a :class:`ConeMargins` per contact as plain numbers, for :func:`min_cone_margin`:
     (f_n index, t1, t2, spin index or −1 (t1 = t2 = −1 for FP), spin scale μ/μ_t, μ, √(1 + μ²), f_max)."""
+    pad = margins.pad  # where a component is missing
     terms = []
-    for offset, contact in zip(offsets.tolist(), contacts):
-        model, mu = contact.model, contact.mu
-        f_max = math.inf if contact.f_max is None else float(contact.f_max)
-        if model == "fp":
-            terms.append((offset, -1, -1, -1, 0.0, 1.0, 1.0, f_max))
-        elif model == "pcwf":
-            terms.append((offset + 2, offset, offset + 1, -1, 0.0, mu, math.sqrt(1.0 + mu * mu), f_max))
-        else:
-            terms.append((offset + 2, offset, offset + 1, offset + 3, mu / contact.torsional_mu, mu,
-                          math.sqrt(1.0 + mu * mu), f_max))
+    for normal, (t1, t2, spin), scale, slope, norm, f_max in zip(
+        margins.normal.tolist(), margins.tangential.tolist(), margins.tangential_scale[:, 2].tolist(),
+        margins.slope.tolist(), margins.norm.tolist(), margins.f_max.tolist(),
+    ):
+        fp = t1 == pad
+        terms.append((normal, -1 if fp else t1, -1 if fp else t2, -1 if spin == pad else spin,
+                      scale, slope, norm, f_max))
     return tuple(terms)
 
 

@@ -75,11 +75,6 @@ class ConeRows:
         A[self.rows, self.cols] = self.vals
         return A
 
-    def cones(self) -> list:
-        """Clarabel cones of these rows (non-negative, then the SOCs)."""
-        cones = [clarabel.NonnegativeConeT(self.n_nonneg)] if self.n_nonneg else []
-        return cones + [clarabel.SecondOrderConeT(d) for d in self.soc_dims]
-
 
 #: Nonzeros of S_i (row, column, parameter) per model: parameter 0 is 1, 1 is μ, 2 is μ/μ_t.
 _SOC_ENTRIES = {

@@ -61,16 +61,13 @@ MODELS: dict[str, ContactModel] = {
 }
 
 
+#: |n_x| above which the default tangent projects e_y instead of e_x (about 26° from ±e_x).
+TANGENT_SWITCH = 0.9
+
+
 def hat(v: np.ndarray) -> np.ndarray:
     """Skew-symmetric matrix v̂ with v̂ w = v × w (MLS eq. 2.4)."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b for 3-vectors (np.cross costs ~10x more on single vectors)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
 
 
 def default_tangent(normal: np.ndarray) -> np.ndarray:
@@ -80,7 +77,7 @@ def default_tangent(normal: np.ndarray) -> np.ndarray:
     about 26° of ±e_x (so the projection never degenerates).
     """
     n0, n1, n2 = normal.tolist()
-    if abs(n0) <= 0.9:  # e_x − n_x n
+    if abs(n0) <= TANGENT_SWITCH:  # e_x − n_x n
         t0, t1, t2 = 1.0 - n0 * n0, -n0 * n1, -n0 * n2
     else:  # e_y − n_y n
         t0, t1, t2 = -n1 * n0, 1.0 - n1 * n1, -n1 * n2
@@ -107,7 +104,7 @@ def contact_frames(normals: np.ndarray, tangents: np.ndarray | None = None) -> n
     """:func:`contact_frame` of k unit normals at once: (k, 3, 3), or ValueError naming the
     first ``tangents[i]`` parallel to its normal."""
     if tangents is None:
-        use_y = np.abs(normals[:, 0]) > 0.9
+        use_y = np.abs(normals[:, 0]) > TANGENT_SWITCH
         axes = np.zeros_like(normals)
         axes[:, 0] = ~use_y
         axes[:, 1] = use_y

@@ -263,7 +263,7 @@ class Grasp:
 
     @cached_property
     def _margin_terms(self) -> tuple:
-        return margin_terms(self.contacts, self.offsets)
+        return margin_terms(self._cone_margins)
 
     def cone_margins(self, x: np.ndarray) -> np.ndarray:
         """Per-contact signed distance of x inside its cone (:class:`grasp_forces.cones.ConeMargins`)."""

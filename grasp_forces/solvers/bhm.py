@@ -44,8 +44,8 @@ MIN_STEP = 1e-14
 ROUNDOFF_STATIONARY = math.sqrt(np.finfo(float).eps)
 
 
-def roundoff_stationary(g, d, norm2: float, metric) -> tuple[bool, float]:
-    """(stationary to working precision, r = ‖D‖/‖∇Φ‖) for the flow's u-direction d.
+def roundoff_stationary(g, norm2: float, metric) -> tuple[bool, float]:
+    """(stationary to working precision, r = ‖D‖/‖∇Φ‖) for the flow's direction D, ‖D‖² = ``norm2``.
 
     In exact arithmetic d = −R∇Φ satisfies ∇Φᵀd = −‖D‖² (R M R = R), and the Armijo
     decrease α‖D‖² is resolvable while it dominates the round-off of ∇Φᵀd, of order
@@ -364,7 +364,7 @@ def gradient_flow(
                     gradient = g
                 else:
                     gradient, _ = obj.derivatives(u, state, hessian=False)
-                stationary, r = roundoff_stationary(gradient, d, norm2, metric)
+                stationary, r = roundoff_stationary(gradient, norm2, metric)
                 if info is not None:
                     info["stationarity"] = r
                 if stationary:

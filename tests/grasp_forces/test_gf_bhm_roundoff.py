@@ -64,13 +64,13 @@ def test_roundoff_stationary_rule():
     # A genuine descent direction with ‖D‖ a visible fraction of ‖∇Φ‖: not stationary.
     d = -g / metric
     norm2 = float(d @ (metric * d))
-    stationary, r = roundoff_stationary(g, d, norm2, metric)
+    stationary, r = roundoff_stationary(g, norm2, metric)
     assert not stationary and r == pytest.approx(1.0)
     # The same direction scaled to ‖D‖/‖∇Φ‖ ≤ √ε: at round-off.
     small = 0.5 * ROUNDOFF_STATIONARY * d
-    assert roundoff_stationary(g, small, float(small @ (metric * small)), metric)[0]
+    assert roundoff_stationary(g, float(small @ (metric * small)), metric)[0]
     # A direction that does not descend (∇Φᵀd > 0) but with r = 5e-7 > √ε: an error, not an optimum.
     tilted = 1e-6 * np.array([1.0, 0.0, 0.0, 0.0])
     assert g @ tilted > 0
-    stationary, r = roundoff_stationary(g, tilted, float(tilted @ (metric * tilted)), metric)
+    stationary, r = roundoff_stationary(g, float(tilted @ (metric * tilted)), metric)
     assert not stationary and r == pytest.approx(5.3e-7, rel=1e-2)
