@@ -24,23 +24,8 @@ import numpy as np
 
 from benchmarks.projection import measure as projection_record
 from benchmarks.report import markdown_table
-from grasp_forces import Contact, Grasp, solve
-
-
-def tick_arrays(k: int, model: str, radius: float = 0.05) -> dict:
-    """k contacts around a ball, 2π/k apart, at latitudes ±15° alternately (μ = 0.5, μ_t = 5 mm), as arrays."""
-    azimuth = 2 * np.pi * np.arange(k) / k
-    latitude = np.radians(np.where(np.arange(k) % 2, 15.0, -15.0))
-    u = np.column_stack((np.cos(latitude) * np.cos(azimuth), np.cos(latitude) * np.sin(azimuth), np.sin(latitude)))
-    return {"positions": radius * u, "normals": -u, "mu": 0.5, "model": model,
-            "torsional_mu": 0.005 if model == "sf" else None}
-
-
-def tick_grasp(k: int, model: str, radius: float = 0.05) -> Grasp:
-    """:func:`tick_arrays` as ``Grasp([Contact ...])``."""
-    a = tick_arrays(k, model, radius)
-    return Grasp([Contact(p, n, mu=a["mu"], model=model, torsional_mu=a["torsional_mu"])
-                  for p, n in zip(a["positions"], a["normals"])])
+from benchmarks.socp_paths import ring_arrays, ring_grasp
+from grasp_forces import Grasp, solve
 
 
 #: How a tick gets its grasp: the cached one, ``Grasp(same contacts)``, new ``Contact``s and a
@@ -58,11 +43,11 @@ def tick_record(k: int, model: str, ticks: int, change: float, new_grasp=False, 
     if new_grasp not in NEW_GRASP:
         raise ValueError(f"new_grasp: expected one of {NEW_GRASP}, got {new_grasp!r}")
     rng = np.random.default_rng(seed)
-    arrays = tick_arrays(k, model)
-    grasp = tick_grasp(k, model)
+    arrays = ring_arrays(k, model)
+    grasp = ring_grasp(k, model)
     builders = {
         "grasp": lambda: Grasp(grasp.contacts),
-        "contacts": lambda: tick_grasp(k, model),
+        "contacts": lambda: ring_grasp(k, model),
         "arrays": lambda: Grasp.from_arrays(**arrays),
     }
     w0 = np.array([0.2, -0.1, 9.81, 0.01, 0.02, -0.005])

@@ -66,9 +66,7 @@ def _accumulating(func: Callable, spent: list) -> Callable:
 def _config(fingers: int, method: str, duration: float):
     from sim.experiment import ExperimentConfig
 
-    if fingers == 2:
-        return ExperimentConfig(method=method, duration=duration)  # Section 5 is the default
-    return ExperimentConfig.three_finger(method=method, duration=duration)
+    return ExperimentConfig.for_scenario(SCENARIOS[fingers], method=method, duration=duration)
 
 
 def with_physics(fingers: int, method: str, duration: float) -> tuple[list[dict], list, dict]:

@@ -25,6 +25,7 @@ from benchmarks.report import format_time, growth_exponent, loglog_plot, markdow
 from benchmarks.socp_paths import ring_grasp
 from grasp_forces.bhm import Structure, block_projection, direct_projection, reduced_projection, structure
 
+#: The projections of the BHM gradient flow.
 PROJECTIONS = ("direct", "block", "reduced")
 
 

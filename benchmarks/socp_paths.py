@@ -31,15 +31,25 @@ def ring_directions(k: int) -> np.ndarray:
     return np.array(rows)
 
 
-def ring_grasp(k: int, radius: float = 0.05) -> Grasp:
-    """k soft fingers around a ball at :func:`ring_directions` (μ = 0.5, μ_t = 5 mm)."""
-    return Grasp([Contact(radius * u, -u, mu=0.5, model="sf", torsional_mu=0.005) for u in ring_directions(k)])
+def _ring_options(model: str) -> dict:
+    return {"mu": 0.5, "model": model, "torsional_mu": 0.005 if model == "sf" else None}
 
 
-def ring_grasp_arrays(k: int, radius: float = 0.05) -> Grasp:
-    """:func:`ring_grasp` built by ``Grasp.from_arrays``."""
+def ring_grasp(k: int, model: str = "sf", radius: float = 0.05) -> Grasp:
+    """k contacts of ``model`` around a ball at :func:`ring_directions` (μ = 0.5, soft
+    fingers μ_t = 5 mm)."""
+    return Grasp([Contact(radius * u, -u, **_ring_options(model)) for u in ring_directions(k)])
+
+
+def ring_arrays(k: int, model: str = "sf", radius: float = 0.05) -> dict:
+    """The keyword arguments of ``Grasp.from_arrays`` for :func:`ring_grasp`."""
     u = ring_directions(k)
-    return Grasp.from_arrays(radius * u, -u, mu=0.5, model="sf", torsional_mu=0.005)
+    return {"positions": radius * u, "normals": -u, **_ring_options(model)}
+
+
+def ring_grasp_arrays(k: int, model: str = "sf", radius: float = 0.05) -> Grasp:
+    """:func:`ring_grasp` built by ``Grasp.from_arrays``."""
+    return Grasp.from_arrays(**ring_arrays(k, model, radius))
 
 
 def _median_time(grasp: Grasp, wrench, repeats: int, **options) -> tuple[float, float]:

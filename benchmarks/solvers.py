@@ -31,7 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from benchmarks.grasps import random_grasp, supports_closure, wrench_sequence
+from benchmarks.projection import PROJECTIONS
+from benchmarks.report import quartiles
 from grasp_forces import CHECK_TOL, Grasp, MethodInfo, available_methods, solve
+from grasp_forces.bhm import structure
 
 #: Tight-tolerance reference per objective: (method, options).
 REFERENCES = {
@@ -56,8 +59,6 @@ KNOWN_FLAKY = {
                                      "problems at tol 1e-9, docs/grasp_forces.md), which is not accepted",
     ("sdp/scs", None): "first-order SCS misses its tolerances (optimal_inaccurate) on most SDPs",
 }
-#: The projections of the BHM gradient flow.
-PROJECTIONS = ("direct", "block", "reduced")
 #: The socp solvers reachable through cvxpy, and the sdp solvers, when installed.
 CVXPY_SOCP_SOLVERS = ("CLARABEL", "ECOS", "SCS")
 CVXPY_SDP_SOLVERS = ("CLARABEL", "SCS")
@@ -229,10 +230,10 @@ class Samples:
 
 
 def _too_large(variant: Variant, instances: Instances, settings: Settings) -> bool:
-    """A dense BHM projection of an l × l matrix beyond ``settings.dense_bytes`` (l = n², n = Σ block sizes)."""
+    """A dense BHM projection of an l × l matrix beyond ``settings.dense_bytes`` (l = n², n = size of P)."""
     if dict(variant.options).get("projection") not in DENSE_PROJECTIONS:
         return False
-    n = sum({"fp": 1, "pcwf": 3, "sf": 4}[c.model] for c in instances.grasps[0].contacts)
+    n = structure(instances.grasps[0].contacts).n
     return 8.0 * n**4 > settings.dense_bytes
 
 
@@ -275,7 +276,7 @@ def _max(values: list[float]) -> float:
 
 def record(variant: Variant, instances: Instances, samples: Samples, warm: bool) -> dict:
     """The JSON record of one cell (times in s; gap relative, signed: > 0 is worse than the reference)."""
-    q1, median, q3 = np.percentile(samples.time, [25, 50, 75]) if samples.time else (math.nan,) * 3
+    q1, median, q3 = quartiles(samples.time)
     gaps = [abs(g) for g in samples.gap if math.isfinite(g)]
     return {
         "method": variant.method,

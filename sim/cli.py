@@ -12,14 +12,10 @@ temporary folder next to ``--out`` and moved into place only when complete.
 
 from __future__ import annotations
 
-import math
 import os
 import shutil
 import tempfile
 from pathlib import Path
-
-SCENARIOS = ("section-5", "three-finger")
-LAWS = ("coordinated", "individual")
 
 #: The issue's pass bars, shown next to the measured values.
 PASS_BARS = {
@@ -56,33 +52,20 @@ def add_parser(subparsers) -> None:
 
 
 def _config(args):
-    from sim.experiment import ExperimentConfig, force_methods
+    from sim.experiment import SCENARIOS, ExperimentConfig
 
     if args.scenario not in SCENARIOS:
         raise ValueError(f"--scenario must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
-    if args.law is not None and args.law not in LAWS:
-        raise ValueError(f"--law must be one of {', '.join(LAWS)}, got {args.law!r}")
-    if args.method is not None and args.method not in force_methods():
-        raise ValueError(f"--method must be one of {', '.join(force_methods())}, got {args.method!r}")
-    if args.lam is not None and not (math.isfinite(args.lam) and args.lam >= 0):
-        raise ValueError(f"--lam must be a non-negative number, got {args.lam}")
-    changes = {}
-    if args.method is not None:
-        changes["method"] = args.method
-    if args.law is not None:
-        changes["law"] = args.law
-    if args.lam is not None:
-        changes["lam"] = args.lam
-    if args.duration is not None:
-        if not (math.isfinite(args.duration) and args.duration > 0):
-            raise ValueError(f"--duration must be a positive number of seconds, got {args.duration}")
-        changes["duration"] = args.duration
-    if args.scenario == "three-finger":
-        if changes.get("law") == "coordinated":
-            raise ValueError("--law coordinated needs 6-DOF fingers; the three-finger hand's 3-joint fingers "
-                             "run the individual law (docs/simulation.md)")
-        return ExperimentConfig.three_finger(**changes)
-    return ExperimentConfig(**changes)
+    if args.scenario == "three-finger" and args.law == "coordinated":
+        raise ValueError("--law coordinated needs 6-DOF fingers; the three-finger hand's 3-joint fingers "
+                         "run the individual law (docs/simulation.md)")
+    changes = {name: getattr(args, name) for name in ("method", "law", "lam", "duration")
+               if getattr(args, name) is not None}
+    try:
+        return ExperimentConfig.for_scenario(args.scenario, **changes)
+    except ValueError as exc:
+        # ExperimentConfig names the field first; the options carry the fields' names.
+        raise ValueError(f"--{exc}") from None
 
 
 def _prepare_out(out: Path) -> Path:

@@ -110,6 +110,13 @@ class ExperimentConfig:
         base.update(changes)
         return cls(**base)
 
+    @classmethod
+    def for_scenario(cls, name: str, **changes) -> "ExperimentConfig":
+        """The defaults of scenario ``name`` (:data:`SCENARIOS`) with ``changes``."""
+        if name == "three-finger":
+            return cls.three_finger(**changes)
+        return cls(scenario=name, **changes)
+
 
 def _joint_limits(hand: HandModel) -> tuple[list[np.ndarray], list[np.ndarray]]:
     physics = hand.physics()

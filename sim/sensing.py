@@ -19,9 +19,10 @@ the finger applies to the object is ``+frameᵀ f`` when the object is geom[1] a
 ``−frameᵀ f`` when it is geom[0].
 
 The readings are converted into what the CoSAM² pipeline consumes
-(:class:`motion.types.FingerSensing`): contact coordinates η_i = (α_f, α_o, ψ)
-(Section 2) and the measured fingertip wrench F_i^m of eq. (22), in the fingertip
-frame F_i with the moment about its origin.  Optional Gaussian noise and a latency of
+(:class:`motion.types.FingerSensing`): the tactile contact point and inward normal in
+the object frame O, from which :func:`motion.pipeline.sensed_contacts` derives the
+contact coordinates η_i = (α_f, α_o, ψ) (Section 2), and the measured fingertip wrench
+F_i^m of eq. (22), in the fingertip frame F_i with the moment about its origin.  Optional Gaussian noise and a latency of
 whole control ticks model imperfect sensors.
 """
 
@@ -34,9 +35,9 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
-from motion.contact_kinematics import contact_from_tactile
+from motion.rigid import pose
 from motion.surfaces import Plane, Sphere, Surface
-from motion.types import ContactCoordinates, FingerSensing, SensedState
+from motion.types import FingerSensing, SensedState
 from sim.models import HandModel
 
 
@@ -115,13 +116,6 @@ def _no_contact() -> ContactReading:
     return ContactReading(False, z, z, z, z)
 
 
-def _pose(rotation: np.ndarray, position: np.ndarray) -> np.ndarray:
-    g = np.eye(4)
-    g[:3, :3] = rotation
-    g[:3, 3] = position
-    return g
-
-
 def read_contact(model: mujoco.MjModel, data: mujoco.MjData, pad_geom: int, object_geom: int) -> ContactReading:
     """Aggregate MuJoCo's active contacts between ``pad_geom`` and ``object_geom``.
 
@@ -171,17 +165,6 @@ def fingertip_surface(shape: str, radius: float) -> Surface:
     return Plane() if shape == "plane" else Sphere(radius)
 
 
-def contact_coordinates(reading: ContactReading, g_po: np.ndarray, g_pf: np.ndarray,
-                        obj: Surface, tip: Surface) -> ContactCoordinates:
-    """η = (α_f, α_o, ψ) of one contact from the tactile reading (Section 2), through
-    the surfaces' inverse Gauss maps (:func:`motion.contact_kinematics.contact_from_tactile`):
-    α_o from the outward object normal in O, α_f from the contact location on the
-    fingertip chart, ψ from the Gauss frames, R_{l_o l_f} = R_ψ³."""
-    g_op = np.linalg.inv(g_po)
-    point_o = g_op[:3, :3] @ reading.point + g_op[:3, 3]
-    return contact_from_tactile(obj, tip, point_o, g_op[:3, :3] @ reading.normal, g_op @ g_pf)
-
-
 def fingertip_wrench(reading: ContactReading, g_pf: np.ndarray) -> np.ndarray:
     """F_i^m: the finger's wrench on the object in F_i, moment about F_i's origin."""
     R, p = g_pf[:3, :3], g_pf[:3, 3]
@@ -216,8 +199,6 @@ class HandSensors:
             qadr = np.array([self.model.jnt_qposadr[j] for j in joints])
             dadr = np.array([self.model.jnt_dofadr[j] for j in joints])
             self._fingers.append((site, pad, qadr, dadr))
-        self.object_chart = object_surface(hand) if hand.obj.shape == "sphere" else None
-        self.tip_charts = [fingertip_surface(f.tip_shape, f.tip_radius) for f in hand.fingers]
         self._qpos, self._time = None, None
         self._jacp = np.zeros((3, self.model.nv))
         self._jacr = np.zeros((3, self.model.nv))
@@ -228,8 +209,8 @@ class HandSensors:
         forces ``data`` holds after ``mj_step``); None returns to ``data``'s own."""
         self._qpos, self._time = qpos, time
 
-    def object_pose(self) -> np.ndarray:
-        return _pose(self.data.xmat[self.object_body].reshape(3, 3), self.data.xpos[self.object_body])
+    def objectpose(self) -> np.ndarray:
+        return pose(self.data.xmat[self.object_body].reshape(3, 3), self.data.xpos[self.object_body])
 
     def read(self) -> HandReading:
         """The true (noise-free, latency-free) sensor snapshot of the current state."""
@@ -237,14 +218,14 @@ class HandSensors:
         qpos = self.data.qpos if self._qpos is None else self._qpos
         for site, pad, qadr, dadr in self._fingers:
             R = self.data.site_xmat[site].reshape(3, 3).copy()
-            g_pf = _pose(R, self.data.site_xpos[site])
+            g_pf = pose(R, self.data.site_xpos[site])
             mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, site)
             # Body Jacobian of F_i: V^b = (Rᵀ ṗ, Rᵀ ω) (MLS §2.4, docs/conventions.md).
             jacobian = np.vstack([R.T @ self._jacp[:, dadr], R.T @ self._jacr[:, dadr]])
             contact = read_contact(self.model, self.data, pad, self.object_geom)
             fingers.append(FingerReading(qpos[qadr].copy(), g_pf, jacobian, contact))
         time = float(self.data.time) if self._time is None else self._time
-        return HandReading(time, self.object_pose(), tuple(fingers))
+        return HandReading(time, self.objectpose(), tuple(fingers))
 
     def _noisy(self, reading: HandReading) -> HandReading:
         noise, rng = self.noise, self._rng
@@ -275,21 +256,19 @@ class HandSensors:
         return self._buffer[-1]
 
     def to_sensed_state(self, reading: HandReading) -> SensedState:
-        """Convert a snapshot into the pipeline's :class:`SensedState` (η_i and F_i^m).
+        """Convert a snapshot into the pipeline's :class:`SensedState` (tactile contact
+        in O, from which the pipeline derives η_i, and F_i^m).
 
         A finger out of contact has no tactile reading, so the conversion raises
         :class:`LostContact` (the experiment records it as a drop).
         """
         fingers = []
         R_po, p_po = reading.g_po[:3, :3], reading.g_po[:3, 3]
-        for finger, tip in zip(reading.fingers, self.tip_charts):
+        for finger in reading.fingers:
             c = finger.contact
             if not c.active:
                 raise LostContact("a finger lost contact with the object")
-            eta = None
-            if self.object_chart is not None:
-                eta = contact_coordinates(c, reading.g_po, finger.g_pf, self.object_chart, tip)
-            fingers.append(FingerSensing(theta=finger.theta, g_pf=finger.g_pf, jacobian=finger.jacobian, eta=eta,
+            fingers.append(FingerSensing(theta=finger.theta, g_pf=finger.g_pf, jacobian=finger.jacobian, eta=None,
                                          contact_point=R_po.T @ (c.point - p_po), contact_normal=R_po.T @ c.normal,
                                          wrench=fingertip_wrench(c, finger.g_pf)))
         return SensedState(time=reading.time, g_po=reading.g_po, fingers=fingers)

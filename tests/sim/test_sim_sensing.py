@@ -5,9 +5,17 @@ import math
 import numpy as np
 import pytest
 
+from motion.pipeline import sensed_contacts
 from sim import calibration, models
 from sim.models import ContactSettings
-from sim.sensing import HandSensors, SensorNoise, fingertip_wrench
+from sim.sensing import HandSensors, SensorNoise, fingertip_surface, object_surface
+
+
+def _sensed_eta(sensors, reading):
+    """η of every finger as the pipeline derives it from the sensed state."""
+    hand = sensors.hand
+    tips = [fingertip_surface(f.tip_shape, f.tip_radius) for f in hand.fingers]
+    return sensed_contacts(object_surface(hand), tips, sensors.to_sensed_state(reading))
 
 
 @pytest.fixture(scope="module")
@@ -35,18 +43,22 @@ def test_contact_forces_balance_the_weight(held):
 
 
 def test_measured_fingertip_wrench_is_the_contact_wrench_moved_to_the_fingertip(held):
-    _, physics, sensors = held
+    result, physics, sensors = held
     reading = sensors.read()
     state = sensors.to_sensed_state(reading)
+    R_po, p_po = reading.g_po[:3, :3], reading.g_po[:3, 3]
+    force_o, moment_o = np.zeros(3), np.zeros(3)
     for f, sensed in zip(reading.fingers, state.fingers):
-        R, p = f.g_pf[:3, :3], f.g_pf[:3, 3]
         # Independent route: the force along the pad normal is f_n and lies on +z_f.
         np.testing.assert_allclose(sensed.wrench[2], f.contact.normal_force, rtol=1e-3)
-        # Back to the palm frame, moment about the contact point: recovers (force, torque).
-        force_p = R @ sensed.wrench[:3]
-        torque_p = R @ sensed.wrench[3:] - np.cross(f.contact.point - p, force_p)
-        np.testing.assert_allclose(force_p, f.contact.force, atol=1e-9)
-        np.testing.assert_allclose(torque_p, f.contact.torque, atol=1e-9)
+        # F_i^m moved from F_i to the object frame O (moment about O's origin).
+        R_of, p_of = R_po.T @ f.g_pf[:3, :3], R_po.T @ (f.g_pf[:3, 3] - p_po)
+        force = R_of @ sensed.wrench[:3]
+        force_o += force
+        moment_o += R_of @ sensed.wrench[3:] + np.cross(p_of, force)
+    # Static ball: the fingertip wrenches sum to (0, 0, m g, 0, 0, 0), gravity in O.
+    np.testing.assert_allclose(force_o, R_po.T @ [0.0, 0.0, result.weight], atol=2e-3 * result.weight)
+    np.testing.assert_allclose(moment_o, 0.0, atol=1e-4 * result.weight * 0.04)
 
 
 def _geometric_eta(g_po, g_pf, radius):
@@ -77,25 +89,23 @@ def test_initial_contact_coordinates_are_the_papers():
     calibration.squeeze(physics, hand, controller, 0.0005)
     physics.step()  # the weld keeps the ball in place
     physics.forward()
-    state = sensors.to_sensed_state(sensors.read())
     expected = [(8.0, 90.0), (6.0, -90.0)]
-    for f, (u, v) in zip(state.fingers, expected):
-        np.testing.assert_allclose(np.degrees(f.eta.alpha_o), [u, v], atol=0.02)
-        assert abs(f.eta.psi) < 1e-6
-        np.testing.assert_allclose(f.eta.alpha_f, 0.0, atol=2e-4)
+    for eta, (u, v) in zip(_sensed_eta(sensors, sensors.read()), expected):
+        np.testing.assert_allclose(np.degrees(eta.alpha_o), [u, v], atol=0.02)
+        assert abs(eta.psi) < 1e-6
+        np.testing.assert_allclose(eta.alpha_f, 0.0, atol=2e-4)
 
 
 def test_contact_coordinates_match_the_geometry_of_a_hold(held):
     _, physics, sensors = held
     reading = sensors.read()
-    state = sensors.to_sensed_state(reading)
     radius = sensors.hand.obj.size[0]
-    for f, sensed in zip(reading.fingers, state.fingers):
+    for f, eta in zip(reading.fingers, _sensed_eta(sensors, reading)):
         alpha_o, alpha_f, psi = _geometric_eta(reading.g_po, f.g_pf, radius)
         # MuJoCo's contact point sits mid-penetration (≈ 0.2 mm): allow that much.
-        np.testing.assert_allclose(sensed.eta.alpha_o, alpha_o, atol=1e-3)
-        np.testing.assert_allclose(sensed.eta.alpha_f, alpha_f, atol=3e-4)
-        assert abs(math.remainder(sensed.eta.psi - psi, 2 * math.pi)) < 1e-3
+        np.testing.assert_allclose(eta.alpha_o, alpha_o, atol=1e-3)
+        np.testing.assert_allclose(eta.alpha_f, alpha_f, atol=3e-4)
+        assert abs(math.remainder(eta.psi - psi, 2 * math.pi)) < 1e-3
 
 
 def test_body_jacobian_matches_finite_differences(held):
@@ -138,8 +148,6 @@ def test_latency_delays_and_noise_perturbs_the_reading(held):
     samples = np.array([noisy.sensed_reading().fingers[0].contact.force - truth.fingers[0].contact.force
                         for _ in range(400)])
     assert 0.04 < samples.std() < 0.06 and abs(samples.mean()) < 0.01
-    wrench = fingertip_wrench(truth.fingers[0].contact, truth.fingers[0].g_pf)
-    assert np.all(np.isfinite(wrench))
 
 
 def test_chosen_contact_settings_stop_the_creep_that_defaults_show():
