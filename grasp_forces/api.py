@@ -26,7 +26,7 @@ def objective_value(problem: ForceProblem, x: np.ndarray) -> float | None:
     if problem.objective == "min_normal":
         return float(x[problem.grasp.normal_indices].sum())
     if problem.objective == "min_norm":
-        return float(x @ problem.weight_matrix() @ x)
+        return float(x @ x if problem.weights is None else x @ problem.weights @ x)
     return None
 
 

@@ -23,6 +23,7 @@ shrinking. (For N → N + 1 the direction sets are not nested and no order is pr
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -34,6 +35,9 @@ from grasp_forces._validate import choice, positive_int
 from grasp_forces.grasp import Grasp
 
 APPROXIMATIONS = ("inner", "outer")
+
+#: Per grasp: {(facets, approximation): Pyramid} (:meth:`Pyramid.of`).
+_PYRAMIDS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def check_options(facets, approximation) -> int:
@@ -106,7 +110,24 @@ class Pyramid:
         for index, contact in zip(grasp.normal_indices, grasp.contacts):
             if contact.f_max is not None:
                 ub[index] = contact.f_max
-        return cls(sp.csr_matrix(A), lb, ub, np.linalg.norm(A, axis=1))
+        A_sparse = sp.csr_matrix(A)
+        row_norms = np.linalg.norm(A, axis=1)
+        for array in (A_sparse.data, A_sparse.indices, A_sparse.indptr, lb, ub, row_norms):
+            array.setflags(write=False)
+        return cls(A_sparse, lb, ub, row_norms)
+
+    @classmethod
+    def of(cls, grasp: Grasp, facets: int, approximation: str) -> "Pyramid":
+        """The grasp's pyramid for (facets, approximation), built once and dropped with the grasp
+        (the arrays are read-only: it is shared by every solve)."""
+        cache = _PYRAMIDS.get(grasp)
+        if cache is None:
+            cache = _PYRAMIDS[grasp] = {}
+        key = (facets, approximation)
+        pyramid = cache.get(key)
+        if pyramid is None:
+            pyramid = cache[key] = cls.build(grasp, facets, approximation)
+        return pyramid
 
     def inequalities(self) -> tuple[sp.csc_matrix, np.ndarray]:
         """(C, d) with C x ≤ d: the pyramid rows and the finite bounds as rows (for QP backends

@@ -100,6 +100,13 @@ class GraspData:
         """G_u⁺ (of the reduced rows): the least-norm corrections of the feasible start."""
         return np.linalg.pinv(self.G_u)
 
+    @cached_property
+    def reduced_projection(self) -> np.ndarray:
+        """R of the ``"reduced"`` flow (:func:`grasp_forces.bhm.reduced_projection`): per grasp, read-only."""
+        R = reduced_projection(self.struct, self.G_u)
+        R.setflags(write=False)
+        return R
+
     def objective(self, W_p, W_i):
         """The evaluation of Φ: cached per structure and f_max for the default weights."""
         if W_p is None and W_i is None:
@@ -324,7 +331,7 @@ def gradient_flow(
     struct = data.struct
     k = struct.k
     if projection == "reduced":
-        R = reduced_projection(struct, data.G_u)
+        R = data.reduced_projection
     else:
         Q = (direct_projection if projection == "direct" else block_projection)(struct, data.G_x)
     f_max = data.f_max_list

@@ -78,7 +78,7 @@ def solve_lp(
     facets = check_options(facets, approximation)
     tol = tolerance(tol)
     max_iter = positive_int(max_iter, "max_iter", allow_none=True)
-    pyramid = Pyramid.build(problem.grasp, facets, approximation)
+    pyramid = Pyramid.of(problem.grasp, facets, approximation)
     cost = np.zeros(problem.grasp.m)
     cost[problem.grasp.normal_indices] = 1.0
     res = solve_pyramid_lp(problem, pyramid, cost, tol, max_iter)

@@ -129,7 +129,7 @@ def solve_qp(
     if solver_options is not None and not isinstance(solver_options, dict):
         raise ValueError(f"solver_options: expected a dict, got {type(solver_options).__name__}")
     grasp = problem.grasp
-    pyramid = Pyramid.build(grasp, facets, approximation)
+    pyramid = Pyramid.of(grasp, facets, approximation)
     C, d = pyramid.inequalities()
     options = tolerance_options(solver, tol, max_iter) | (solver_options or {})
     duals = None
