@@ -13,6 +13,7 @@ docs/conventions.md.
 19.62
 """
 
+from grasp_forces._validate import OptionError
 from grasp_forces.api import CHECK_TOL, solve
 from grasp_forces.contact import MODELS, Contact, ContactModel
 from grasp_forces.grasp import Grasp
@@ -28,6 +29,7 @@ __all__ = [
     "ForceProblem",
     "Grasp",
     "MethodInfo",
+    "OptionError",
     "Solution",
     "available_methods",
     "register_method",

@@ -48,6 +48,19 @@ def positive_scalar(value, name: str) -> float:
 
 
 # --- method options: each check names the option ------------------------------------
+class OptionError(ValueError):
+    """A bad method option, naming it. :func:`grasp_forces.solve` lets it through (a
+    ``ValueError``); any other exception from a backend is reported as status "error"."""
+
+
+def option_array(value, name: str) -> np.ndarray:
+    """:func:`finite_array` for a method option (an array-valued weight, say)."""
+    try:
+        return finite_array(value, name)
+    except ValueError as exc:
+        raise OptionError(str(exc)) from None
+
+
 def positive_int(value, name: str, *, allow_none: bool = False, minimum: int = 1) -> int | None:
     """An integer ≥ ``minimum`` (bools and floats are rejected: ``max_iter=2.5`` is a typo, not 2)."""
     if type(value) is int and value >= minimum:  # the common case, without conversions
@@ -55,7 +68,7 @@ def positive_int(value, name: str, *, allow_none: bool = False, minimum: int = 1
     if value is None and allow_none:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name}: expected an integer ≥ {minimum}{' or None' if allow_none else ''}, got {value!r}")
+        raise OptionError(f"{name}: expected an integer ≥ {minimum}{' or None' if allow_none else ''}, got {value!r}")
     return int(value)
 
 
@@ -63,13 +76,13 @@ def boolean(value, name: str) -> bool:
     if value is False or value is True:
         return value
     if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name}: expected true or false, got {value!r}")
+        raise OptionError(f"{name}: expected true or false, got {value!r}")
     return bool(value)
 
 
 def choice(value, name: str, choices) -> str:
     if not isinstance(value, str) or value not in choices:
-        raise ValueError(f"{name}: expected one of {list(choices)}, got {value!r}")
+        raise OptionError(f"{name}: expected one of {list(choices)}, got {value!r}")
     return value
 
 
@@ -77,7 +90,10 @@ def tolerance(value, name: str = "tol") -> float:
     """A solver tolerance: finite, > 0 and < 1 (a relative/absolute accuracy, not a count)."""
     if type(value) is float and 0.0 < value < 1.0:  # the common case, without conversions
         return value
-    tol = positive_scalar(value, name)
+    try:
+        tol = positive_scalar(value, name)
+    except ValueError as exc:
+        raise OptionError(str(exc)) from None
     if isinstance(value, bool) or tol >= 1.0:
-        raise ValueError(f"{name}: expected a tolerance in (0, 1), got {value!r}")
+        raise OptionError(f"{name}: expected a tolerance in (0, 1), got {value!r}")
     return tol

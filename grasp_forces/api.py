@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from grasp_forces._validate import finite_array, finite_vector, norm
+from grasp_forces._validate import OptionError, finite_array, finite_vector, norm
 from grasp_forces.grasp import Grasp
 from grasp_forces.problem import STATUSES, BackendResult, ForceProblem, Solution
 from grasp_forces.registry import MethodInfo, get_method
@@ -194,13 +194,8 @@ def solve(
             )
         else:
             result = _as_result(info.func(problem, **options), method, grasp.m)
-    except ValueError as exc:
-        if "read-only" not in str(exc):
-            raise  # option validation: names the field
-        result = BackendResult(
-            np.full(grasp.m, np.nan), "error",
-            f"{method} backend wrote into a read-only problem array ({exc}); it must copy G, wrench or weights first",
-        )
+    except OptionError:
+        raise  # a bad method option: a ValueError naming it
     except Exception as exc:  # a backend's own failure is reported, never swallowed silently
         result = BackendResult(np.full(grasp.m, np.nan), "error", f"{method} backend failed: {type(exc).__name__}: {exc}")
     x = result.x

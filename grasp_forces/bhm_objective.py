@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from grasp_forces._validate import finite_array
+from grasp_forces._validate import OptionError, option_array
 from grasp_forces.bhm import U_DIM, Structure, u_basis
 
 
@@ -59,25 +59,25 @@ def _weight_matrix(value, n: int, name: str, n_contact: int | None = None) -> np
     if value is None or np.ndim(value) == 0:
         scale = 1.0
         if value is not None:
-            W = finite_array(value, name)
+            W = option_array(value, name)
             if not W > 0:
-                raise ValueError(f"{name}: a scalar weight must be positive, got {float(W)!r}")
+                raise OptionError(f"{name}: a scalar weight must be positive, got {float(W)!r}")
             scale = float(W)
         diagonal = np.full(n, scale)
         if n_contact is not None:
             diagonal[n_contact:] = 0.0
         return np.diag(diagonal)
-    W = finite_array(value, name)
+    W = option_array(value, name)
     if W.shape != (n, n):
-        raise ValueError(f"{name}: expected a scalar or an ({n}, {n}) matrix (n = size of P), got shape {W.shape}")
+        raise OptionError(f"{name}: expected a scalar or an ({n}, {n}) matrix (n = size of P), got shape {W.shape}")
     atol = 1e-12 * (1.0 + np.abs(W).max())
     if not np.allclose(W, W.T, rtol=0.0, atol=atol):
-        raise ValueError(f"{name}: must be symmetric")
+        raise OptionError(f"{name}: must be symmetric")
     if n_contact is None or n_contact == n:
         if np.linalg.eigvalsh(W).min() <= 0.0:
-            raise ValueError(f"{name}: must be positive definite")
+            raise OptionError(f"{name}: must be positive definite")
     elif np.linalg.eigvalsh(W).min() < -atol or np.linalg.eigvalsh(W[:n_contact, :n_contact]).min() <= 0.0:
-        raise ValueError(f"{name}: must be positive semidefinite, and positive definite on the contact blocks")
+        raise OptionError(f"{name}: must be positive semidefinite, and positive definite on the contact blocks")
     return W
 
 

@@ -30,7 +30,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from grasp_forces._validate import boolean, positive_int, tolerance
+from grasp_forces._validate import OptionError, boolean, positive_int, tolerance
 from grasp_forces.api import acceptance_tol
 from grasp_forces.conic import upper_csc
 from grasp_forces.problem import BackendResult, ForceProblem
@@ -121,13 +121,13 @@ def solve_qp(
 ) -> BackendResult:
     """Pyramid QP; ``solver`` is any of ``qpsolvers.available_solvers``; ``solver_options`` override."""
     if not isinstance(solver, str) or solver not in qpsolvers.available_solvers:
-        raise ValueError(f"solver: qpsolvers backend {solver!r} is not installed; installed: {sorted(qpsolvers.available_solvers)}")
+        raise OptionError(f"solver: qpsolvers backend {solver!r} is not installed; installed: {sorted(qpsolvers.available_solvers)}")
     facets = check_options(facets, approximation)
     tol = tolerance(tol)
     max_iter = positive_int(max_iter, "max_iter")
     verbose = boolean(verbose, "verbose")
     if solver_options is not None and not isinstance(solver_options, dict):
-        raise ValueError(f"solver_options: expected a dict, got {type(solver_options).__name__}")
+        raise OptionError(f"solver_options: expected a dict, got {type(solver_options).__name__}")
     grasp = problem.grasp
     pyramid = Pyramid.of(grasp, facets, approximation)
     C, d = pyramid.inequalities()

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grasp_forces._validate import choice, finite_vector
+from grasp_forces._validate import OptionError, choice, finite_vector
 from grasp_forces.bhm import block_basis, structure
 from grasp_forces.bhm_objective import Weights
 from grasp_forces.grasp import Grasp
@@ -95,7 +95,7 @@ def solve_sdp(
     solver = _check_solver(solver)
     grasp = problem.grasp
     if problem.objective == "min_normal" and (W_p is not None or W_i is not None):
-        raise ValueError("W_p: the weights W_p, W_i belong to the 'bhm' objective only")
+        raise OptionError("W_p: the weights W_p, W_i belong to the 'bhm' objective only")
     x = cp.Variable(grasp.m)
     blocks, slacks = _blocks(grasp, x)
     constraints = [problem.G @ x == problem.wrench]

@@ -20,7 +20,7 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from grasp_forces._validate import boolean, choice, positive_int, tolerance
+from grasp_forces._validate import OptionError, boolean, choice, positive_int, tolerance
 from grasp_forces.cones import soc_map
 from grasp_forces.conic import assemble, solve_conic, upper_csc
 from grasp_forces.problem import BackendResult, ForceProblem
@@ -80,7 +80,7 @@ def _solve_cvxpy(problem: ForceProblem, solver: str, tol: float, max_iter: int, 
     import cvxpy as cp
 
     if not isinstance(solver, str) or solver.upper() not in cp.installed_solvers():
-        raise ValueError(f"cvxpy_solver: {solver!r} is not installed; installed: {cp.installed_solvers()}")
+        raise OptionError(f"cvxpy_solver: {solver!r} is not installed; installed: {cp.installed_solvers()}")
     grasp = problem.grasp
     x = cp.Variable(grasp.m)
     constraints = [problem.G @ x == problem.wrench]

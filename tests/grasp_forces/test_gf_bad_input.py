@@ -224,6 +224,24 @@ def test_backend_cannot_mutate_the_cached_grasp_map(scratch_method):
     assert solve(grasp, W).objective == pytest.approx(9.81 / 0.5, rel=1e-7)
 
 
+def test_option_errors_raise_other_backend_errors_are_reported(scratch_method):
+    """A backend's OptionError reaches the caller (a ValueError naming the option); any other
+    exception it raises, a ValueError included, is an "error" solution saying what it was."""
+    from grasp_forces import OptionError
+
+    @register_method("test-raiser", models={"pcwf"}, objectives=("min_normal",))
+    def raiser(problem, *, kind="option"):
+        if kind == "option":
+            raise OptionError("kind: not this one")
+        raise ValueError("an internal failure")
+
+    scratch_method.append("test-raiser")
+    with pytest.raises(ValueError, match="^kind"):
+        solve(pair(), W, "test-raiser")
+    sol = solve(pair(), W, "test-raiser", kind="internal")
+    assert sol.status == "error" and "ValueError: an internal failure" in sol.message
+
+
 def test_a_lying_backend_is_rejected(scratch_method):
     """"optimal" with x outside the cones or off G x = w is turned into an error."""
 
