@@ -8,7 +8,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from benchmarks.report import format_time, growth_exponent, loglog_plot, markdown_table, write_csv, write_json
-from benchmarks.solvers import KNOWN_FLAKY, Result, failures, flaky_reason, never_solved
+from benchmarks.solvers import KNOWN_FLAKY, Result, failures, never_solved
 
 #: The baseline of every ratio: the Clarabel-direct socp path, cold, at the same (k, model).
 BASELINE = ("socp/clarabel", "min_normal", False)

@@ -27,6 +27,11 @@ PASS_BARS = {
 }
 
 
+def _bars(scenario: str) -> dict:
+    """The pass bars that apply to ``scenario``: the antipodal one only with two fingers."""
+    return {k: v for k, v in PASS_BARS.items() if k != "antipodal_error_final_deg" or scenario == "section-5"}
+
+
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "demo", help="run the closed-loop hand simulation (Section 5 by default)",
@@ -104,9 +109,7 @@ def failed_pass_bars(summary: dict) -> list[str]:
         failed.append(f"dropped: {summary.get('drop_reason') or 'yes'} (bar: never)")
     if summary["aborted"]:
         failed.append(f"aborted: {summary.get('abort_reason') or 'yes'} (bar: never)")
-    for key, (op, bound) in PASS_BARS.items():
-        if key == "antipodal_error_final_deg" and summary["scenario"] != "section-5":
-            continue
+    for key, (op, bound) in _bars(summary["scenario"]).items():
         value = summary.get(key)
         if value is None:
             failed.append(f"{key}: not measured (bar {op} {bound:g})")
@@ -131,10 +134,11 @@ def format_summary(summary: dict) -> str:
             f"{summary['method']} / {summary['law']} / {summary['lam']:g}", ""),
             ("control rate (Hz) / physics step (s)", f"{summary['control_rate_hz']:g} / {summary['physics_timestep_s']:g}", ""),
             ("dropped", summary["dropped"], "no"), ("aborted (force solver failed)", summary["aborted"], "no")]
+    bars = _bars(summary["scenario"])
     for key in ("object_position_error_final_m", "object_rotation_error_final_deg", "antipodal_error_final_deg",
                 "force_tracking_error_rel", "max_friction_ratio", "max_slip_m", "quality_initial", "quality_final",
                 "solver_failures"):
-        bar = PASS_BARS.get(key) if key != "antipodal_error_final_deg" or summary["scenario"] == "section-5" else None
+        bar = bars.get(key)
         rows.append((key, summary.get(key), f"{bar[0]} {bar[1]:g}" if bar else ""))
     width = max(len(r[0]) for r in rows)
     lines = [f"{'metric':<{width}}  {'value':>14}  pass bar", "-" * (width + 28)]

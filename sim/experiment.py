@@ -51,10 +51,6 @@ def force_methods() -> tuple[str, ...]:
 #: ``bhm``), as issue 5 asks for the three-finger hand.
 DEFAULT_METHOD = "bhm"
 
-#: Options of a force method in the loop (none: every method runs at its defaults;
-#: ``bhm`` reports a warm start it cannot improve in floating point as optimal).
-METHOD_OPTIONS: dict[str, dict] = {}
-
 
 @dataclass(frozen=True)
 class ExperimentConfig:
@@ -105,8 +101,8 @@ class ExperimentConfig:
 
     @classmethod
     def three_finger(cls, **changes) -> "ExperimentConfig":
-        base = dict(scenario="three-finger", method=DEFAULT_METHOD, law="individual",
-                    lam=0.0, duration=6.0, lift=0.05, rotation_deg=30.0, move_time=4.0, k_normal=0.02)
+        base = dict(scenario="three-finger", law="individual", lam=0.0, duration=6.0, lift=0.05,
+                    rotation_deg=30.0, move_time=4.0)
         base.update(changes)
         return cls(**base)
 
@@ -189,8 +185,7 @@ def build(config: ExperimentConfig) -> Scenario:
                else GraspMapQuality(obj, model=model, length=characteristic_length(obj)))
     coordinator = CoordinatedMotionGenerator(obj, tips, quality=quality, law=config.law, lam=config.lam,
                                              model=model, resolution=resolution)
-    forces = GraspForceGenerator(obj, tips, mu=mu, model=model, torsional_mu=torsional, method=config.method,
-                                 **METHOD_OPTIONS.get(config.method, {}))
+    forces = GraspForceGenerator(obj, tips, mu=mu, model=model, torsional_mu=torsional, method=config.method)
     pipeline = CoSAM2Pipeline(obj, tips, motion, coordinator, forces, ComplianceMotionController(gains), ik)
     return Scenario(hand=hand, pipeline=pipeline, config=config, target_pose=target, contact_model=model)
 
@@ -247,9 +242,6 @@ def time_series(scenario: Scenario, log: RunLog) -> dict[str, np.ndarray]:
     psi = np.array([[c.psi for c in k.command.contacts] for k in ticks])
     x_desired = np.array([[np.asarray(x) for x in k.command.forces.contact_forces] for k in ticks])
     x_measured = np.array([_measured_contact_forces(scenario, k) for k in ticks])
-    F_desired = np.array([k.command.forces.fingertip_wrenches for k in ticks])
-    F_measured = np.array([[np.concatenate([f.g_pf[:3, :3].T @ f.contact.force, np.zeros(3)])
-                            for f in k.truth.fingers] for k in ticks])
     f_n = np.array([[f.contact.normal_force for f in k.truth.fingers] for k in ticks])
     f_t = np.array([[f.contact.tangential_force for f in k.truth.fingers] for k in ticks])
     m_n = np.array([[abs(f.contact.torque @ f.contact.normal) for f in k.truth.fingers] for k in ticks])
@@ -265,7 +257,6 @@ def time_series(scenario: Scenario, log: RunLog) -> dict[str, np.ndarray]:
                   object_rotation_error_deg=rotation_error,
                   quality=np.array([k.command.quality for k in ticks]),
                   alpha_o=alpha_o, alpha_f=alpha_f, psi=psi, x_desired=x_desired, x_measured=x_measured,
-                  force_desired_tip=F_desired[:, :, :3], force_measured_tip=F_measured[:, :, :3],
                   normal_force=f_n, tangential_force=f_t, friction_ratio=friction_ratio,
                   cone_ratio=cone_ratio, slip=slip, spin_slip=spin_slip, solver_success=np.array([k.command.forces.success
                                                                               for k in ticks]))
@@ -324,9 +315,9 @@ def summary(scenario: Scenario, log: RunLog, series: dict[str, np.ndarray]) -> d
         force_tracking_error_rel=None, force_tracking_error_rel_rms=None, force_tracking_after_s=config.transient_s,
         max_friction_ratio=None, max_cone_ratio=None, max_slip_m=None, max_spin_slip_deg=None, quality_initial=None, quality_final=None,
         contacts_final_deg=None, solver_failures=0, friction_mu=settings.friction,
-        solver_mu=config.friction_margin * settings.friction, k_normal=config.k_normal, config=_plain(asdict(config)),
+        solver_mu=config.friction_margin * settings.friction, k_normal=config.k_normal, config=asdict(config),
     )
-    if "antipodal_error_deg" in series or len(scenario.hand.fingers) == 2:
+    if len(scenario.hand.fingers) == 2:
         out["quality_optimal"] = 4 * scenario.hand.obj.size[0] ** 2
     if not len(series["time"]):
         return out
@@ -361,11 +352,3 @@ def plot_options(scenario: Scenario) -> dict:
              else None)
     return dict(fingertip=scenario.hand.fingers[0].tip_shape,
                 moment_length=scenario.hand.settings.torsional_friction, quality_label=label)
-
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
