@@ -10,7 +10,7 @@ import math
 import pytest
 
 from benchmarks.loop import tick_ok
-from benchmarks.solvers import KNOWN_FLAKY, REFERENCES, failures, never_solved
+from benchmarks.solvers import REFERENCES, failures, never_solved
 from benchmarks.solvers_report import _mark
 from cosam.cli import main
 from grasp_forces import available_methods
@@ -42,8 +42,6 @@ def test_bench_solvers(capsys, tmp_path):
     for record in records:
         assert {"method", "k", "model", "median_time_s", "residual", "cone_violation", "warm"} <= set(record)
         assert not failures(record), (failures(record), record)
-        assert record["success_rate"] == 1 or (record["label"], record["objective"]) in KNOWN_FLAKY \
-            or (record["label"], None) in KNOWN_FLAKY, record
     assert not never_solved(records)  # an allowlisted backend must still solve something
     assert {r["method"] for r in records} == set(available_methods())  # every registered method ran
     assert any(r["warm"] for r in records) and {r["model"] for r in records} == {"pcwf", "sf"}

@@ -65,6 +65,8 @@ def test_slip_is_sampled_at_every_physics_step(monkeypatch):
     times = np.array([c[0] for c in calls])
     np.testing.assert_allclose(np.diff(times), loop.model.opt.timestep, atol=1e-12)
     speeds = np.array([c[1] for c in calls]).reshape(10, 10, -1)
+    # The record is the period mean of the per-step samples (what _sliding computes is
+    # checked against the Jacobian velocity below).
     np.testing.assert_allclose([k.slip_speed for k in log.ticks], speeds.mean(axis=1), rtol=1e-12)
     assert np.all(speeds > 0) and np.ptp(speeds[0], axis=0).max() > 0  # it varies within a period
 
