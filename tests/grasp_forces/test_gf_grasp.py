@@ -159,7 +159,9 @@ def test_one_rank_rule():
     from grasp_forces.grasp import RANK_RTOL, numerical_rank
 
     grasp = sphere_contacts([[0, -1, 0], [0, 1, 0]])
-    assert grasp.rank == 5 == numerical_rank(grasp.singular_values(1.0))
+    for other in (grasp, sphere_contacts(TETRA), sphere_contacts(TETRA, "fp")):  # rank 5, 6 and 3
+        assert other.rank == np.linalg.matrix_rank(other.grasp_map())
+    assert grasp.rank == 5
     assert not grasp.force_closure() and grasp.sigma_min() == 0.0
     assert grasp.unreachable(np.array([0, 0, 0, 0, 1.0, 0])) == pytest.approx(1.0)
     s = np.array([2.0, 1.0, 0.5 * RANK_RTOL * 2.0])
