@@ -253,6 +253,7 @@ def load_hand(
                 f"grasp {grasp!r} needs {GRASPS[grasp]} fingers, the spec has {len(spec.fingers)}"
             )
         grasping = list(spec.fingers[: GRASPS[grasp]])
+    spec_position = spec.position_for(None if contacts is not None else grasp)
 
     xml, model_dir, assets = _source(hand)
     root = mjcf.from_xml_string(
@@ -307,10 +308,8 @@ def load_hand(
     iks = [FingerIK(model, qpos0, j, t) for j, t in zip(joint_ids, tips)]
     if object_position is not None:
         centre = np.asarray(object_position, dtype=float)
-    elif spec.position_for(None if contacts is not None else grasp) is not None:
-        centre = p_mount + R_mount @ np.asarray(
-            spec.position_for(None if contacts is not None else grasp)
-        )
+    elif spec_position is not None:
+        centre = p_mount + R_mount @ np.asarray(spec_position)
     else:
         centre = np.mean([ik._frame(0.5 * (ik.lower + ik.upper))[0] for ik in iks], axis=0)
     if contacts is not None:

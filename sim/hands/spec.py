@@ -71,8 +71,18 @@ class HandSpec:
     approach_duration: float = APPROACH_S
 
     def position_for(self, grasp: str | None) -> tuple[float, ...] | None:
-        """The object centre for grasp preset ``grasp`` (its own, else the common one)."""
-        return self.object_positions.get(grasp or "", self.object_position)
+        """The object centre for grasp preset ``grasp``: its own in a per-preset table, else
+        the common one, else None.  A table without ``grasp`` is a ValueError: the
+        fallback, the fingertips' centroid, is another ball position, where the same
+        hand behaves differently (docs/hands.md, "The hand spec")."""
+        if not self.object_positions or grasp is None:
+            return self.object_position
+        if grasp not in self.object_positions:
+            raise ValueError(
+                f"object_position.{grasp}: the spec's table has no position for grasp "
+                f"{grasp!r} (it has {', '.join(self.object_positions)})"
+            )
+        return self.object_positions[grasp]
 
     def __post_init__(self) -> None:
         if not self.fingers:
