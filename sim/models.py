@@ -218,7 +218,8 @@ def add_object(
     floor_z: float | None = None,
 ) -> tuple[ObjectInfo, str]:
     """Add the grasped object (a free body, its collision geom and a mark on a ball), the
-    acquisition weld ``hold`` and the floor (default 150 mm below the object)."""
+    acquisition weld ``hold`` (its weld point at the object's centre) and the floor (default
+    150 mm below the object)."""
     body = root.worldbody.add("body", name="object", pos=position)
     body.add("freejoint", name="object_free")
     geom_type = "sphere" if shape == "sphere" else "box"
@@ -248,7 +249,10 @@ def add_object(
             mass=0,
             rgba=(0.1, 0.1, 0.8, 1),
         )
-    root.equality.add("weld", name="hold", body1="object")
+    # The weld point at the object's centre (the anchor is in body2's, the world's, frame):
+    # at the world origin the weld's soft rotation would couple into its translation over
+    # the lever from the origin, so the hold would depend on where the scene's origin lies.
+    root.equality.add("weld", name="hold", body1="object", anchor=position)
     floor_z = position[2] - 0.15 if floor_z is None else floor_z
     root.worldbody.add(
         "geom",

@@ -339,9 +339,6 @@ def load_hand(
         settings,
         floor_z=min(centre[2] - 0.15, lowest - 0.01),
     )
-    # The weld point at the ball's centre (the anchor is in body2's, the world's, frame): at
-    # the world origin gravity would swing the ball about it on the weld's soft rotation.
-    root.find("equality", weld).anchor = tuple(centre)
     fingers = []
     for finger, geom, tip, placement in zip(grasping, tip_elements, tips, placements):
         joints, actuators, _ = elements[finger.name]
