@@ -98,12 +98,14 @@ def test_a_per_preset_table_without_the_grasp_is_refused():
 
 
 def test_the_example_spec_places_every_preset():
-    """The shipped Wonik Allegro spec gives its ball position for every preset."""
+    """The shipped Wonik Allegro spec gives every preset its ball position, the
+    Allegro-like hand's (the same hand compiled: docs/hands.md)."""
     from pathlib import Path
 
+    from sim.hands.allegro import OBJECT_POSITIONS
     from sim.hands.defaults import GRASPS
     from sim.hands.spec import read_spec
 
     spec = read_spec(Path(__file__).parents[2] / "examples/hands/wonik_allegro_right.toml")
     for grasp in GRASPS:
-        assert spec.position_for(grasp) is not None
+        assert spec.position_for(grasp) == OBJECT_POSITIONS[grasp]
