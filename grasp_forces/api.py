@@ -3,21 +3,22 @@
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import numpy as np
 
 from grasp_forces.grasp import Grasp
 from grasp_forces.problem import (
-    STATUSES,
     BackendResult,
     ForceProblem,
     Solution,
+    accept,
     acceptance_tol,
     residual_norm,
 )
 from grasp_forces.registry import MethodInfo, get_method
-from grasp_forces.scaling import problem_scaling
-from grasp_forces.validation import OptionError, finite_array, finite_vector
+from grasp_forces.scaling import Scaling, problem_scaling
+from grasp_forces.validation import OptionError, finite_vector, spd_weights
 
 
 def objective_value(
@@ -53,19 +54,6 @@ def _check_problem(info: MethodInfo, grasp: Grasp, objective: str, options: dict
         raise ValueError(
             f"options: method {info.name!r} has no option(s) {sorted(unknown)}; accepted: {list(info.options)}"
         )
-
-
-def _weights(weights, m: int) -> np.ndarray | None:
-    if weights is None:
-        return None
-    W = finite_array(weights, "weights")
-    if W.shape == (m,):
-        W = np.diag(W)
-    if W.shape != (m, m):
-        raise ValueError(f"weights: expected shape ({m},) or ({m}, {m}), got {W.shape}")
-    if not np.allclose(W, W.T) or np.linalg.eigvalsh(W).min() <= 0:
-        raise ValueError("weights: must be symmetric positive definite")
-    return W
 
 
 def _warm_start(warm_start, m: int, method: str) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -121,28 +109,83 @@ def _user_history(info: dict, units: np.ndarray) -> None:
         history["x"] = history["x"] * units
 
 
-def _verify(
-    result: BackendResult, tol: float, residual: float, margin: float, force: float
-) -> tuple[str, str]:
-    """The library's acceptance test: an "optimal" x must satisfy G x = w and the exact cones.
+class Working(NamedTuple):
+    """A problem in the units its backend solves it in (:mod:`grasp_forces.scaling`).
 
-    ``residual``, ``margin`` and ``tol`` are in the units the backend solved in, ``force`` N
-    per force unit (1 unless nondimensionalised): violations are reported in N."""
-    status, message = result.status, str(result.message)
-    if status not in STATUSES:
-        return "error", f"backend returned unknown status {status!r}: {message}"
-    if status != "optimal":
-        return status, message
-    if not np.isfinite(residual) or residual > tol:
-        return "error", f"{message}; rejected: residual ‖Gx − w‖ = {residual:.3e} > {tol:.1e}"
-    if not margin >= -tol:
-        if not result.exact_cone:  # an outer relaxation's optimum outside the exact cones
-            return "error", (
-                f"outer approximation: x leaves the exact friction cones by {-margin * force:.3e} N "
-                f"(its objective is a lower bound on the exact optimum); {message}"
-            )
-        return "error", f"{message}; rejected: friction cone violated by {-margin * force:.3e} N"
-    return status, message
+    ``grasp`` and ``wrench`` in those units, ``units`` the unit of each coordinate of x
+    (None: solved as given), ``force`` N per force unit, ``tol`` the acceptance tolerance
+    there, ``unreachable`` the part of the wrench outside range(G) and ``target`` the
+    wrench a backend is given: projected onto range(G) when that part is within ``tol``
+    (every backend then gets consistent equalities: a rank-deficient G x = w with a tiny
+    inconsistency stalls some solvers)."""
+
+    scaling: Scaling | None
+    grasp: Grasp
+    wrench: np.ndarray
+    units: np.ndarray | None
+    force: float
+    tol: float
+    unreachable: float
+    target: np.ndarray
+
+    @property
+    def reachable(self) -> bool:
+        return self.unreachable <= self.tol
+
+
+def working_problem(
+    grasp: Grasp, wrench: np.ndarray, objective: str, nondimensional: bool
+) -> Working:
+    """(grasp, wrench) in the units a ``nondimensional`` method solves ``objective`` in."""
+    scaling = problem_scaling(grasp, wrench, objective) if nondimensional else None
+    if scaling is None:
+        work, work_wrench, units, force = grasp, wrench, None, 1.0
+    else:
+        work, work_wrench = scaling.grasp(grasp), scaling.wrench(wrench)
+        units, force = scaling.units(grasp), scaling.force
+    unreachable = work.unreachable(work_wrench)
+    target = work.project_to_range(work_wrench) if unreachable > 0.0 else work_wrench
+    return Working(
+        scaling, work, work_wrench, units, force, acceptance_tol(work_wrench), unreachable, target
+    )
+
+
+def scaled_weights(W: np.ndarray | None, objective: str, work: Working) -> np.ndarray | None:
+    """The ``"min_norm"`` weights in the working units (the same cost up to a constant factor):
+    W for the user's x, (u W u)/F² for x in units u; None stays None unless the units differ
+    per coordinate (soft-finger spin moments in F·L)."""
+    units = work.units
+    if units is None or objective != "min_norm" or (W is None and "sf" not in work.grasp.models):
+        return W
+    return units[:, None] * (np.eye(len(units)) if W is None else W) * units / work.force**2
+
+
+def unreachable_result(work: Working, m: int) -> BackendResult:
+    """No x at all gives G x = w: "infeasible", decided before any backend runs (conic solvers
+    stall on such inconsistent, rank-deficient equalities: Clarabel runs to max_iter)."""
+    return BackendResult(
+        np.full(m, np.nan),
+        "infeasible",
+        f"wrench not in the range of G: ‖(I − GG⁺)w‖ = {work.unreachable:.3e}",
+    )
+
+
+def checked(result: BackendResult, work: Working) -> tuple[np.ndarray, str, str]:
+    """(x in the user's units, status, message) of a backend's result after the library's
+    acceptance test (:func:`grasp_forces.problem.accept`), run in the working units."""
+    x = result.x
+    status, message = accept(
+        result,
+        work.tol,
+        residual_norm(work.grasp, work.wrench, x),
+        work.grasp.cone_margin(x),
+        work.force,
+    )
+    scaling, units = work.scaling, work.units
+    if scaling is not None and units is not None:
+        x = x * units
+        message += f" (solved in units of {scaling.force:g} N and {scaling.length:g} m)"
+    return x, status, message
 
 
 def solve(
@@ -205,36 +248,20 @@ def solve(
         raise ValueError(f"weights: only the 'min_norm' objective takes weights, not {objective!r}")
     user_wrench = finite_vector(wrench, 6, "wrench")
     user_wrench.setflags(write=False)
-    user_W = W = _weights(weights, grasp.m)
+    user_W = W = spd_weights(weights, grasp.m)
     warm_x, warm_duals = _warm_start(warm_start, grasp.m, method)
-    scaling = problem_scaling(grasp, user_wrench, objective) if info.nondimensional else None
-    force = 1.0 if scaling is None else scaling.force
-    if warm_duals is not None and _force_unit(warm_start, objective) != force:
+    work = working_problem(grasp, user_wrench, objective, info.nondimensional)
+    if warm_duals is not None and _force_unit(warm_start, objective) != work.force:
         warm_duals = None  # the previous solve's duals are in other units
-    work, work_wrench = grasp, user_wrench
-    if scaling is not None:  # the backend sees the problem in units of F N and L m
-        work, work_wrench = scaling.grasp(grasp), scaling.wrench(user_wrench)
-        units = scaling.units(grasp)
-        if W is not None or work.models & {"sf"}:
-            W = units[:, None] * (np.eye(grasp.m) if W is None else W) * units / scaling.force**2
-        warm_x = None if warm_x is None else warm_x / units
-    tol = acceptance_tol(work_wrench)
-    unreachable = work.unreachable(work_wrench)
-    # Within tolerance, drop the unreachable part: every backend then gets consistent
-    # equalities (a rank-deficient G x = w with a tiny inconsistency stalls some solvers).
-    target = work.project_to_range(work_wrench) if unreachable > 0.0 else work_wrench
-    problem = ForceProblem(work, target, objective, W, warm_x, warm_duals)
+    W = scaled_weights(W, objective, work)
+    if work.units is not None and warm_x is not None:
+        warm_x = warm_x / work.units
+    problem = ForceProblem(work.grasp, work.target, objective, W, warm_x, warm_duals)
     try:
-        if unreachable > tol:
-            # No x at all gives G x = w; conic solvers stall on such inconsistent, rank-deficient
-            # equalities (Clarabel runs to max_iter), so decide it here.
-            result = BackendResult(
-                np.full(grasp.m, np.nan),
-                "infeasible",
-                f"wrench not in the range of G: ‖(I − GG⁺)w‖ = {unreachable:.3e}",
-            )
-        else:
+        if work.reachable:
             result = _as_result(info.func(problem, **options), method, grasp.m)
+        else:
+            result = unreachable_result(work, grasp.m)
     except OptionError:
         raise  # a bad method option: a ValueError naming it
     except Exception as exc:  # noqa: BLE001 (a backend's own failure is reported as "error", never swallowed)
@@ -243,14 +270,9 @@ def solve(
             "error",
             f"{method} backend failed: {type(exc).__name__}: {exc}",
         )
-    x = result.x
-    status, message = _verify(
-        result, tol, residual_norm(work, work_wrench, x), work.cone_margin(x), force
-    )
-    if scaling is not None:
-        x = x * scaling.units(grasp)
-        _user_history(result.info, scaling.units(grasp))
-        message += f" (solved in units of {scaling.force:g} N and {scaling.length:g} m)"
+    x, status, message = checked(result, work)
+    if work.units is not None:
+        _user_history(result.info, work.units)
     value = objective_value(grasp, objective, user_W, x)
     if value is None:
         value = float("nan") if result.fun is None else float(result.fun)

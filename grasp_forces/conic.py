@@ -246,11 +246,13 @@ def upper_csc(P) -> sp.csc_matrix:
 
 @lru_cache(maxsize=32)
 def settings(
-    tol: float = 1e-9, max_iter: int = 200, verbose: bool = False
+    tol: float = 1e-9, max_iter: int = 200, verbose: bool = False, presolve: bool = True
 ) -> clarabel.DefaultSettings:
-    """Clarabel settings for one (tol, max_iter, verbose), built once (Clarabel copies them)."""
+    """Clarabel settings for one (tol, max_iter, verbose), built once (Clarabel copies them).
+    ``presolve=False`` lets a solver's data be updated in place (``DefaultSolver.update``)."""
     s = clarabel.DefaultSettings()
     s.verbose = verbose
+    s.presolve_enable = presolve
     s.max_iter = int(max_iter)
     s.tol_gap_abs = tol
     s.tol_gap_rel = tol
@@ -297,6 +299,11 @@ def solve_conic(
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
         return BackendResult(np.full(n, np.nan), "error", f"Clarabel failed: {exc}")
+    return clarabel_result(solution, n)
+
+
+def clarabel_result(solution, n: int) -> BackendResult:
+    """A Clarabel solution's x, status (the library's vocabulary) and iterations."""
     name = str(solution.status).split(".")[-1]
     status = _STATUS.get(name, "error")
     message = f"Clarabel: {name}"

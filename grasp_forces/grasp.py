@@ -10,7 +10,7 @@ import numpy as np
 from scipy.linalg import lapack
 from scipy.spatial import ConvexHull, QhullError
 
-from grasp_forces.cones import ConeMargins, margin_terms, min_cone_margin
+from grasp_forces.cones import ConeMargins
 from grasp_forces.conic import ConeRows, assemble, cone_rows, solve_conic
 from grasp_forces.contact import MODEL_COLUMNS, MODELS, Contact, contact_frames, stacked_grasp_map
 from grasp_forces.validation import finite_array, positive_scalar
@@ -26,9 +26,6 @@ def numerical_rank(singular_values: np.ndarray) -> int:
     s = np.asarray(singular_values)
     return int((s > RANK_RTOL * max(float(s[0]), 1.0)).sum()) if len(s) else 0
 
-
-#: Up to this many contacts :meth:`Grasp.cone_margin` runs as scalar code (faster than numpy there).
-SCALAR_MARGIN_MAX = 16
 
 #: :func:`full_rank_certified` accepts when its lower bound on σ_min/σ_max exceeds this: far
 #: above RANK_RTOL, so the rounding of the 6 × 6 Cholesky factorisation cannot matter.
@@ -222,6 +219,11 @@ class Grasp:
         return frozenset(c.model for c in self.contacts)
 
     @cached_property
+    def limited(self) -> bool:
+        """Whether some contact has an actuator limit f_max."""
+        return any(c.f_max is not None for c in self.contacts)
+
+    @cached_property
     def normal_indices(self) -> np.ndarray:
         """Positions of the normal forces f_n within x (read-only)."""
         return _read_only(
@@ -320,8 +322,18 @@ class Grasp:
         return ConeMargins(self.contacts, self.offsets)
 
     @cached_property
-    def _margin_terms(self) -> tuple:
-        return margin_terms(self._cone_margins)
+    def _margin_kernel(self) -> tuple:
+        """(the compiled min-margin kernel, model codes, μ, μ_t, f_max) of the contacts."""
+        from grasp_forces import kernels  # compiled kernels import this module: bound late
+
+        contacts = self.contacts
+        arrays = (
+            np.array([kernels.MODEL_CODES[c.model] for c in contacts], dtype=np.int64),
+            np.array([c.mu for c in contacts]),
+            np.array([c.torsional_mu or 1.0 for c in contacts]),
+            np.array([math.inf if c.f_max is None else c.f_max for c in contacts]),
+        )
+        return (kernels.cone_margin, *map(_read_only, arrays))
 
     def cone_margins(self, x: np.ndarray) -> np.ndarray:
         """Per-contact signed distance of x inside its cone (:class:`grasp_forces.cones.ConeMargins`)."""
@@ -330,14 +342,15 @@ class Grasp:
     def cone_margin(self, x: np.ndarray) -> float:
         """Smallest per-contact cone margin (negative when some contact is outside its cone).
 
-        NaN when x is not finite. For up to :data:`SCALAR_MARGIN_MAX` contacts it runs as
-        scalar code (:func:`grasp_forces.cones.min_cone_margin`), the same numbers as
-        ``cone_margins(x).min()`` without a dozen small array operations."""
+        NaN when x is not finite. One compiled call (:func:`grasp_forces.kernels.cone_margin`,
+        the formulas of :class:`grasp_forces.cones.ConeMargins`); an x whose squared norm
+        overflows is left to :meth:`cone_margins`."""
         x = np.asarray(x, dtype=float)
-        if len(self.contacts) <= SCALAR_MARGIN_MAX and x.shape == (self.m,):
+        if x.shape == (self.m,):
             squared = x.dot(x)
             if math.isfinite(squared):
-                return min_cone_margin(self._margin_terms, x.tolist())
+                kernel, models, mu, mu_t, f_max = self._margin_kernel
+                return kernel(x, models, mu, mu_t, f_max)
             if math.isnan(squared):  # NaN: no margin
                 return math.nan
         return float(self.cone_margins(x).min())

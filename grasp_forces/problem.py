@@ -100,6 +100,33 @@ def residual_norm(grasp: Grasp, wrench: np.ndarray, x: np.ndarray) -> float:
     return norm(grasp.G.dot(x) - wrench)
 
 
+def accept(
+    result: BackendResult, tol: float, residual: float, margin: float, force: float
+) -> tuple[str, str]:
+    """The library's acceptance test: (status, message) of a backend's answer, "optimal" only
+    when x satisfies G x = w and lies in the exact cones (docs/grasp_forces.md, "The
+    verification rule").
+
+    ``residual`` (‖Gx − w‖), ``margin`` (:meth:`Grasp.cone_margin`) and ``tol``
+    (:func:`acceptance_tol`) are in the units the backend solved in, ``force`` N per force
+    unit (1 unless nondimensionalised): violations are reported in N."""
+    status, message = result.status, str(result.message)
+    if status not in STATUSES:
+        return "error", f"backend returned unknown status {status!r}: {message}"
+    if status != "optimal":
+        return status, message
+    if not residual <= tol:  # NaN fails too
+        return "error", f"{message}; rejected: residual ‖Gx − w‖ = {residual:.3e} > {tol:.1e}"
+    if not margin >= -tol:
+        if not result.exact_cone:  # an outer relaxation's optimum outside the exact cones
+            return "error", (
+                f"outer approximation: x leaves the exact friction cones by {-margin * force:.3e} N "
+                f"(its objective is a lower bound on the exact optimum); {message}"
+            )
+        return "error", f"{message}; rejected: friction cone violated by {-margin * force:.3e} N"
+    return status, message
+
+
 @dataclass(frozen=True, eq=False)
 class Solution:
     """Result of :func:`grasp_forces.solve`, immutable, in the manner of ``scipy.optimize.OptimizeResult``.

@@ -57,8 +57,7 @@ class Scaling:
 
     def grasp(self, grasp: Grasp) -> Grasp:
         """The grasp in these units, kept with the grasp (:meth:`Grasp.derived`)."""
-        limited = any(c.f_max is not None for c in grasp.contacts)
-        key = ("scaled", self.length, self.force if limited else None)  # only f_max is in N
+        key = ("scaled", self.length, self.force if grasp.limited else None)  # only f_max is in N
         return grasp.derived(key, lambda g: g.scaled(self.length, self.force))
 
     def wrench(self, wrench: np.ndarray) -> np.ndarray:

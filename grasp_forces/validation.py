@@ -29,6 +29,21 @@ def finite_vector(value, size: int, name: str) -> np.ndarray:
     return finite_array(value, name, (size,))
 
 
+def spd_weights(value, m: int) -> np.ndarray | None:
+    """None, or the weights of ``"min_norm"`` as an m × m symmetric positive-definite matrix
+    (an m-vector is its diagonal)."""
+    if value is None:
+        return None
+    W = finite_array(value, "weights")
+    if W.shape == (m,):
+        W = np.diag(W)
+    if W.shape != (m, m):
+        raise ValueError(f"weights: expected shape ({m},) or ({m}, {m}), got {W.shape}")
+    if not np.allclose(W, W.T) or np.linalg.eigvalsh(W).min() <= 0:
+        raise ValueError("weights: must be symmetric positive definite")
+    return W
+
+
 def norm(vector: np.ndarray) -> float:
     """‖v‖₂ of a small 1-D float vector, without overflow or underflow for any finite entries
     (``math.hypot``); NaN when an entry is."""

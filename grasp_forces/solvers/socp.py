@@ -32,7 +32,7 @@ BACKENDS = ("clarabel", "cvxpy")
 class SOCPData:
     """The wrench-independent part of a grasp's SOCP, built once per grasp: A in CSC form
     (G rows, then :func:`grasp_forces.conic.cone_rows`), b with the wrench rows zero,
-    the cones, the min Σ f_n cost and the identity-weight P = 2I (upper CSC)."""
+    the cones, the min Σ f_n cost, and P = 2I (identity weights) and P = 0 (upper CSC)."""
 
     def __init__(self, grasp):
         m = grasp.m
@@ -48,6 +48,11 @@ class SOCPData:
     @cached_property
     def P_identity(self) -> sp.csc_matrix:
         return sp.identity(len(self.q_zero), format="csc") * 2.0
+
+    @cached_property
+    def P_zero(self) -> sp.csc_matrix:
+        """The zero P of a linear cost."""
+        return sp.csc_matrix((len(self.q_zero), len(self.q_zero)))
 
 
 def conic_data(problem: ForceProblem):

@@ -123,7 +123,7 @@ def test_full_rank_certificate_agrees_with_the_svd_rule():
 
 
 @pytest.mark.filterwarnings("ignore:overflow")
-def test_scalar_cone_margin_matches_the_array_version():
+def test_compiled_cone_margin_matches_the_array_version():
     rng = np.random.default_rng(2)
     positions, normals, models, mu, mu_t, f_max = random_arrays(rng, 8)
     grasp = Grasp.from_arrays(
@@ -131,7 +131,9 @@ def test_scalar_cone_margin_matches_the_array_version():
     )
     for _ in range(100):
         x = rng.normal(size=grasp.m) * 10
-        assert grasp.cone_margin(x) == pytest.approx(float(grasp.cone_margins(x).min()), abs=1e-13)
+        # The same formulas; μ m_n/μ_t is rounded in another order (an ulp of the margin).
+        expected = float(grasp.cone_margins(x).min())
+        assert grasp.cone_margin(x) == pytest.approx(expected, rel=1e-15, abs=1e-13)
     x = np.zeros(grasp.m)
     x[3] = np.nan
     assert np.isnan(grasp.cone_margin(x))
