@@ -165,11 +165,15 @@ class Pyramid:
         return float(min(inside.min(), (x - self.lb).min(), (self.ub - x).min()))
 
 
-def pyramid_check(result: BackendResult, problem: ForceProblem, pyramid: Pyramid) -> BackendResult:
-    """Reject an "optimal" x that leaves its own pyramid (the library cannot check an outer one)."""
+def pyramid_check(
+    result: BackendResult, problem: ForceProblem, pyramid: Pyramid, margin: float | None = None
+) -> BackendResult:
+    """Reject an "optimal" x that leaves its own pyramid (the library cannot check an outer one);
+    ``margin``: :meth:`Pyramid.margin` of x where the backend has it already."""
     if result.status != "optimal":
         return result
-    margin = pyramid.margin(result.x)
+    if margin is None:
+        margin = pyramid.margin(result.x)
     result.info["pyramid_margin"] = margin
     tol = acceptance_tol(problem.wrench)
     if not margin >= -tol:

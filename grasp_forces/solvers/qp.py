@@ -24,6 +24,7 @@ which can make it slower than a cold start. The OSQP path stores its dual vector
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -32,7 +33,7 @@ import scipy.sparse as sp
 
 from grasp_forces.conic import upper_csc
 from grasp_forces.cvxpy_helper import solver_options as cvxpy_solver_options
-from grasp_forces.problem import BackendResult, ForceProblem, acceptance_tol
+from grasp_forces.problem import BackendResult, ForceProblem, acceptance_tol, residual_norm
 from grasp_forces.pyramid import (
     Pyramid,
     check_options,
@@ -120,15 +121,26 @@ def _solve_osqp(problem: ForceProblem, C, d, options: dict, verbose: bool) -> Ba
 
 class DaqpData:
     """A grasp's pyramid QP in DAQP's dense form, built once per (facets, approximation):
-    A = [G; C] (C-ordered), bounds with the G rows as equalities (sense 5) and −∞ below C."""
+    A = [G; C] (C-ordered), bounds with the G rows as equalities (sense 5) and −∞ below C,
+    P = 2I for unit weights, and the scale of each C row (:meth:`margin`)."""
 
     def __init__(self, problem: ForceProblem, pyramid: Pyramid):
         C, d = pyramid.inequalities()
+        m = problem.grasp.m
         self.A = np.ascontiguousarray(np.vstack((problem.G, C.toarray())))
         self.upper = np.concatenate((np.zeros(6), d))
         self.lower = np.concatenate((np.zeros(6), np.full(len(d), -1e30)))  # DAQP's "no bound"
         self.sense = np.concatenate((np.full(6, 5), np.zeros(len(d)))).astype(np.int32)
-        self.f = np.zeros(problem.grasp.m)
+        self.f = np.zeros(m)
+        self.H_identity = 2.0 * np.eye(m)
+        # C's rows: the pyramid's (norms row_norms), then ∓ unit rows of the finite bounds.
+        bounds = len(d) - len(pyramid.row_norms)
+        self.row_scale = 1.0 / np.concatenate((pyramid.row_norms, np.ones(bounds)))
+
+    def margin(self, x: np.ndarray) -> float:
+        """:meth:`Pyramid.margin` from the dense rows: min over C's rows of (d − C x)/‖row‖."""
+        C, d = self.A[6:], self.upper[6:]
+        return float(((d - C @ x) * self.row_scale).min()) if len(d) else math.inf
 
 
 #: DAQP's exit flags that carry a solution (1: optimal, 2: soft optimal).
@@ -136,25 +148,21 @@ DAQP_SOLVED = (1, 2)
 
 
 def _solve_daqp(
-    problem: ForceProblem, pyramid: Pyramid, key: tuple, options: dict
-) -> BackendResult:
-    """DAQP called directly on the dense QP (no qpsolvers conversion); status "optimal" when
-    its exit flag says solved, else "error" with the flag."""
+    problem: ForceProblem, data: DaqpData, options: dict
+) -> tuple[BackendResult, float | None]:
+    """DAQP called directly on the dense QP (no qpsolvers conversion): status "optimal" when
+    its exit flag says solved, else "error" with the flag; and the pyramid margin of x."""
     import daqp
 
-    data = problem.grasp.derived(key, lambda _: DaqpData(problem, pyramid))
     upper, lower = data.upper.copy(), data.lower.copy()
     upper[:6] = lower[:6] = problem.wrench
-    H = np.ascontiguousarray(2.0 * problem.weight_matrix())
+    H = data.H_identity if problem.weights is None else np.ascontiguousarray(2.0 * problem.weights)
     x, _, exitflag, info = daqp.solve(H, data.f, data.A, upper, lower, data.sense, **options)
-    found = exitflag in DAQP_SOLVED
-    x = np.asarray(x, float) if found else np.full(problem.grasp.m, np.nan)
-    text = (
-        "solved"
-        if found
-        else f"exit flag {exitflag}" + (" (iteration limit)" if exitflag == -4 else "")
-    )
-    return BackendResult(x, "optimal" if found else "error", text, int(info.get("iterations", 0)))
+    nit = int(info.get("iterations", 0))
+    if exitflag not in DAQP_SOLVED:
+        text = f"exit flag {exitflag}" + (" (iteration limit)" if exitflag == -4 else "")
+        return BackendResult(np.full(problem.grasp.m, np.nan), "error", text, nit), None
+    return BackendResult(np.asarray(x, float), "optimal", "solved", nit), data.margin(x)
 
 
 def _usable_inaccurate(backend_status: str, x) -> bool:
@@ -222,8 +230,10 @@ def solve_qp(
     grasp = problem.grasp
     pyramid = Pyramid.of(grasp, facets, approximation)
     options = tolerance_options(solver, tol, max_iter) | (solver_options or {})
+    margin = None  # the pyramid margin of x, where the backend computes it
     if solver == "daqp":  # its dense data is built once per grasp, without the sparse (C, d)
-        raw = _solve_daqp(problem, pyramid, ("daqp", facets, approximation), options)
+        data = grasp.derived(("daqp", facets, approximation), lambda _: DaqpData(problem, pyramid))
+        raw, margin = _solve_daqp(problem, data, options)
     else:
         C, d = pyramid.inequalities()
         if solver == "osqp":
@@ -232,8 +242,8 @@ def solve_qp(
             raw = _solve_qpsolvers(problem, solver, C, d, options, verbose)
     if raw.status != "optimal":
         return _not_found(problem, pyramid, solver, raw.message or "not found")
-    residual = float(np.linalg.norm(problem.G @ raw.x - problem.wrench))
-    if residual > acceptance_tol(problem.wrench):  # DAQP "solves" infeasible QPs
+    residual = residual_norm(grasp, problem.wrench, raw.x)
+    if not residual <= acceptance_tol(problem.wrench):  # DAQP "solves" infeasible QPs
         return _not_found(problem, pyramid, solver, f"returned x with ‖Gx − w‖ = {residual:.3e}")
     backend = solver if solver in ("osqp", "daqp") else f"qpsolvers/{solver}"
     raw.info |= {
@@ -244,4 +254,4 @@ def solve_qp(
     }
     raw.message = f"{backend}: {raw.message or 'solved'}"
     raw.exact_cone = approximation == "inner"
-    return pyramid_check(raw, problem, pyramid)
+    return pyramid_check(raw, problem, pyramid, margin)
