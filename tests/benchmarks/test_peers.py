@@ -32,9 +32,8 @@ def test_raw_clarabel_and_daqp_reach_cosams_optimum(model):
 
 @pytest.mark.parametrize("model", ["pcwf", "sf"])
 def test_drake_resolve_reaches_the_socp_optimum(model):
-    pytest.importorskip("pydrake.solvers")
     if not peers.drake_available():
-        pytest.skip("pydrake has no Clarabel")
+        pytest.skip("pydrake (with its Clarabel) is not installed")
     rng = np.random.default_rng(9)
     grasp = random_grasp(rng, 5, model)
     drake = peers.DrakeResolve(grasp)

@@ -180,3 +180,28 @@ def test_bad_input_names_the_field():
         SocpSolver(grasp, "min_norm", weights=-np.ones(grasp.m))
     with pytest.raises(ValueError, match="^tol:"):
         SocpSolver(grasp, tol=2.0)
+
+
+def test_a_failed_tick_degrades_and_the_next_recovers():
+    """Clarabel raising mid-tick (it panics on some bad data) gives status "error", and the
+    next tick sets up a fresh solver."""
+    rng = np.random.default_rng(2)
+    grasp = random_grasp(rng, 3, "pcwf")
+    w0, w1 = wrench_sequence(rng, 2)
+    solver = SocpSolver(grasp)
+    solver.update(w0)
+    assert solver.solve().success
+
+    class Broken:
+        def update(self, **changes):
+            raise RuntimeError("boom")
+
+    solver._solver = Broken()
+    failed = solver.solve()
+    assert failed.status == "error" and "Clarabel failed: boom" in failed.message
+    assert np.isnan(failed.x).all()
+    solver.update(w1)
+    recovered = solver.solve()
+    assert recovered.success and recovered.fun == pytest.approx(
+        solve(grasp, w1, "socp").fun, rel=1e-8
+    )
