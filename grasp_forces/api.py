@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -184,8 +185,13 @@ def checked(result: BackendResult, work: Working) -> tuple[np.ndarray, str, str]
     scaling, units = work.scaling, work.units
     if scaling is not None and units is not None:
         x = x * units
-        message += f" (solved in units of {scaling.force:g} N and {scaling.length:g} m)"
+        message += _units_note(scaling.force, scaling.length)
     return x, status, message
+
+
+@lru_cache(maxsize=64)
+def _units_note(force: float, length: float) -> str:
+    return f" (solved in units of {force:g} N and {length:g} m)"
 
 
 def solve(

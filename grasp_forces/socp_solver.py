@@ -128,6 +128,7 @@ class SocpSolver:
         self._A_of: Grasp | None = None  # the working grasp whose A (and q) Clarabel holds
         self._P_of: Scaling | None = None  # the units its P was built for
         self._P_nnz = 0
+        self._b = np.zeros(0)  # Clarabel's b for the working grasp it holds
 
     def update(self, wrench=None, *, grasp: Grasp | None = None) -> None:
         """The new tick's ``wrench`` (6,) and/or ``grasp``; what is not given is kept."""
@@ -176,42 +177,54 @@ class SocpSolver:
         return data.P_identity if W is None else upper_csc(2.0 * W)
 
     def _clarabel(self, work: Working) -> BackendResult:
-        """Clarabel on the working problem: its data updated in place, or a solver set up
-        (the first tick, after a failure, or when P's sparsity changed)."""
-        data = work.grasp.derived("socp", SOCPData)
-        b = data.b.copy()
-        b[:6] = work.target
-        changes: dict = {"b": b}
-        if work.grasp is not self._A_of:
-            changes["A"] = data.A.data
+        """Clarabel on the working problem, its data updated in place."""
         units = work.scaling  # P depends on the units of x only (None: as given)
-        if self._solver is None or (self.objective == "min_norm" and units != self._P_of):
-            P = self._P(work)
-            if self._solver is not None and P.nnz != self._P_nnz:
-                self._solver = None
-            changes["P"], self._P_nnz = P, P.nnz
+        solver = self._solver
         try:
-            if self._solver is None:
-                q = data.q_normal if self.objective == "min_normal" else data.q_zero
-                self._solver = clarabel.DefaultSolver(
-                    changes["P"],
-                    q,
-                    data.A,
-                    b,
-                    data.cones,
-                    settings(self.tol, self.max_iter, False, False),
-                )
+            if (
+                solver is not None
+                and work.grasp is self._A_of
+                and (self.objective == "min_normal" or units == self._P_of)
+            ):  # the common tick: only the wrench rows of b change
+                self._b[:6] = work.target
+                solver.update(b=self._b)
             else:
-                if "P" in changes:
-                    changes["P"] = changes["P"].data
-                self._solver.update(**changes)
-            self._A_of, self._P_of = work.grasp, units
-            solution = self._solver.solve()
+                solver = self._load(work, units)
+            solution = solver.solve()
         except BaseException as exc:  # Clarabel raises a pyo3 PanicException (a BaseException)
             if isinstance(exc, (KeyboardInterrupt, SystemExit)):
                 raise
             self._solver = None  # set up afresh next tick
             return BackendResult(np.full(work.grasp.m, np.nan), "error", f"Clarabel failed: {exc}")
-        result = clarabel_result(solution, work.grasp.m)
-        result.info["backend"] = "clarabel"
-        return result
+        return clarabel_result(solution, work.grasp.m)
+
+    def _load(self, work: Working, units: Scaling | None) -> clarabel.DefaultSolver:
+        """A new working grasp or new units: their data written into Clarabel's, or a solver
+        set up (the first tick, after a failure, or when P's sparsity changed)."""
+        data = work.grasp.derived("socp", SOCPData)
+        self._b = b = data.b.copy()
+        b[:6] = work.target
+        changes: dict = {"b": b}
+        if work.grasp is not self._A_of:
+            changes["A"] = data.A.data
+        if self._solver is None or (self.objective == "min_norm" and units != self._P_of):
+            P = self._P(work)
+            if self._solver is not None and P.nnz != self._P_nnz:
+                self._solver = None
+            changes["P"], self._P_nnz = P, P.nnz
+        if self._solver is None:
+            q = data.q_normal if self.objective == "min_normal" else data.q_zero
+            self._solver = clarabel.DefaultSolver(
+                changes["P"],
+                q,
+                data.A,
+                b,
+                data.cones,
+                settings(self.tol, self.max_iter, False, False),
+            )
+        else:
+            if "P" in changes:
+                changes["P"] = changes["P"].data
+            self._solver.update(**changes)
+        self._A_of, self._P_of = work.grasp, units
+        return self._solver
