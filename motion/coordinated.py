@@ -30,7 +30,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from motion import mat2
+from motion import kernels, mat2
 from motion.contact_kinematics import (
     R_psi3,
     montana_rates,
@@ -38,7 +38,8 @@ from motion.contact_kinematics import (
     rolling_rate_rows,
     wrench_basis,
 )
-from motion.lstsq import min_norm, prioritised_lstsq
+from motion.kernels import CLOSED_FORM, CONTACT, FINGERTIP, JOINT, JOINT_SPACE, OSCULATE
+from motion.lstsq import RTOL, min_norm, prioritised_lstsq
 from motion.quality import (
     ContactDistanceQuality,
     GraspMapQuality,
@@ -46,7 +47,7 @@ from motion.quality import (
     characteristic_length,
 )
 from motion.se3 import adjoint_apply_rp, adjoint_inverse_apply_rp, adjoint_inverse_rp
-from motion.surfaces import Surface
+from motion.surfaces import LocalGeometry, Surface
 from motion.types import ContactCoordinates, CoordinatedMotion
 
 LAWS = ("coordinated", "individual")
@@ -142,6 +143,66 @@ def individual_fingertip_twist(B, Ad_lo_f, a, resolution: str, jacobian=None) ->
     return J @ min_norm(B.T @ (Ad_lo_f @ J), rhs)
 
 
+#: The law each individual-law resolution solves (:func:`finger_motion`'s modes).
+INDIVIDUAL_MODES = {"contact": CONTACT, "fingertip": FINGERTIP, "joint": JOINT}
+_RESOLUTION = {mode: name for name, mode in INDIVIDUAL_MODES.items()}
+_NO_ROOM = np.empty(0)
+_NO_ROWS = np.empty((0, 6))
+_NO_GRADIENT = np.zeros(2)
+_NO_GRADIENT.setflags(write=False)
+_EYE6 = np.eye(6)
+_EYE6.setflags(write=False)
+
+
+def finger_motion(
+    geo_o: LocalGeometry,
+    geo_f: LocalGeometry,
+    psi: float,
+    V_po: np.ndarray,
+    J: np.ndarray,
+    B: np.ndarray,
+    mode: int,
+    step_grad: np.ndarray,
+    max_steer: float | None = None,
+    room: tuple[np.ndarray, np.ndarray] | None = None,
+    contact_rows: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, int, bool]:
+    """One finger of the Coordinated Motion Generator (the module docstring's laws), at the
+    local geometries of object and fingertip at the contact: V_pf (F_i), α̇_o, the contact
+    rows Bᵀ Ad_{g_{l_o f}} where ``contact_rows``, the directions steered and whether the
+    contact constraints hold.  ``mode``: ``CLOSED_FORM`` (eqs. 5–7 on a finger that
+    realises any twist, α̇_o = ``step_grad`` = λ_i ℓ² ∇_i f), ``JOINT_SPACE``
+    (:func:`joint_space_law` over the body Jacobian J, target M_o ``step_grad``) or an
+    individual law's resolution (:data:`INDIVIDUAL_MODES`, eq. 4).  The reference of the
+    compiled :func:`motion.kernels.finger_motion`."""
+    a = adjoint_inverse_apply_rp(geo_o.frame, geo_o.point, V_po)  # Ad_{g_{l_o o}} V_po
+    R_f_lo, p_f = geo_f.frame @ R_psi3(psi), geo_f.point  # g_{f l_o}
+    if mode == CLOSED_FORM:
+        local = a.copy()  # Ṽ = a − T_i α̇_o (eq. 5)
+        local[3:5] -= mat2.apply(rolling_block(geo_o, geo_f, psi), step_grad[0], step_grad[1])
+        return adjoint_apply_rp(R_f_lo, p_f, local), step_grad, None, 2, True
+    Ad_lo_f = adjoint_inverse_rp(R_f_lo, p_f)
+    steer, met = 0, True
+    if mode == JOINT_SPACE:
+        theta_dot, steer, met = joint_space_law(
+            Ad_lo_f @ J,
+            a,
+            B,
+            rolling_rate_rows(geo_o, geo_f, psi),
+            geo_o.metric @ step_grad,
+            max_steer,
+            room,
+        )
+        V_pf = J @ theta_dot
+    else:
+        V_pf = individual_fingertip_twist(B, Ad_lo_f, a, _RESOLUTION[mode], J)
+    # The contact's resulting motion, from Montana's equations (eq. 10's α̇_o), under
+    # V_{l_o l_f} = Ad_{g_{l_f l_o}}(Ṽ − a) in L_f (= contact_velocity(…, V_po, V_pf)).
+    V_lolf = _lf_from_lo((Ad_lo_f @ V_pf - a).tolist(), psi)
+    rate = np.array(montana_rates(geo_o, geo_f, psi, V_lolf)[1])
+    return V_pf, rate, B.T @ Ad_lo_f if contact_rows else None, steer, met
+
+
 def _lf_from_lo(d, psi: float) -> list[float]:
     """A twist (v, ω) in L_o written in L_f: both parts rotated by R_ψ³ (g_{l_f l_o} = (R_ψ³, 0))."""
     c, s = math.cos(psi), math.sin(psi)
@@ -174,6 +235,8 @@ class CoordinatedMotionGenerator:
     joint_limits : per finger (lower, upper) joint range limits (rad), or None; with
         ``max_steer``, the steering also stops short of them (:func:`limit_scale`) at the
         joint positions last given in :attr:`joint_positions`.
+    compiled : each finger by the compiled kernel (default) or by the reference formulas
+        of :func:`finger_motion` (the same results to rounding).
 
     Notes
     -----
@@ -194,6 +257,7 @@ class CoordinatedMotionGenerator:
         length: float = 1.0,
         max_steer: float | None = None,
         joint_limits: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
+        compiled: bool = True,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -243,6 +307,9 @@ class CoordinatedMotionGenerator:
         self.law = law
         self.model = model
         self.resolution = resolution
+        #: Each finger by the compiled kernel (motion.kernels.finger_motion), else by the
+        #: reference formulas (:func:`finger_motion`): the same law.
+        self.compiled = bool(compiled)
         #: (what, finger) already reported by a RuntimeWarning (each is given once).
         self.warned: set[tuple[str, int]] = set()
 
@@ -274,77 +341,97 @@ class CoordinatedMotionGenerator:
             quality = self.quality.value(alphas)
         twists, rates, freedom = [], [], []
         rows: list[np.ndarray | None] = []
+        B, m = self.B, self.B.shape[1]
         for i, (fin, eta) in enumerate(zip(self.fingertip_surfaces, contacts)):
-            geo_o, geo_f = obj.local(eta.alpha_o), fin.local(eta.alpha_f)
-            a = adjoint_inverse_apply_rp(geo_o.frame, geo_o.point, V_po)  # Ad_{g_{l_o o}} V_po
-            R_f_lo, p_f = geo_f.frame @ R_psi3(eta.psi), geo_f.point  # g_{f l_o}
             J = (
                 None
                 if jacobians is None or jacobians[i] is None
                 else np.asarray(jacobians[i], dtype=float)
             )
             few_joints = J is not None and J.shape[1] < 6
-            C = None
             if coordinated and not few_joints:
-                a_dot = self.step[i] * grads[i]
-                local = a.copy()  # Ṽ = a − T_i α̇_o (eq. 5)
-                local[3:5] -= mat2.apply(rolling_block(geo_o, geo_f, eta.psi), a_dot[0], a_dot[1])
-                twists.append(adjoint_apply_rp(R_f_lo, p_f, local))
-                rates.append(a_dot)
-                rows.append(None)
-                freedom.append(2)
-                continue
-            Ad_lo_f = adjoint_inverse_rp(R_f_lo, p_f)
-            if coordinated or self.resolution == "rolling":
-                J_eff = np.eye(6) if J is None else J
-                joints, rows_needed = J_eff.shape[1], self.B.shape[1]
-                if joints < rows_needed:
+                mode = CLOSED_FORM
+            elif coordinated or self.resolution == "rolling":
+                mode = JOINT_SPACE
+                joints = 6 if J is None else J.shape[1]
+                if joints < m:
                     raise ValueError(
-                        f"finger {i}: its {joints} joints cannot meet the {rows_needed} {self.model!r} contact "
+                        f"finger {i}: its {joints} joints cannot meet the {m} {self.model!r} contact "
                         f"constraints (rolling without slip) for a general object motion; use a contact model "
                         f"with fewer constraints (model='pcwf': 3) or a finger with more joints"
                     )
-                target = geo_o.metric @ (self.step[i] * grads[i]) if coordinated else np.zeros(2)
-                theta_dot, steer, met = joint_space_law(
-                    Ad_lo_f @ J_eff,
-                    a,
-                    self.B,
-                    rolling_rate_rows(geo_o, geo_f, eta.psi),
-                    target,
-                    self.max_steer if coordinated else None,
-                    self._room(i) if J is not None else None,
+            else:
+                mode = INDIVIDUAL_MODES[self.resolution]
+                if mode == JOINT and J is None:
+                    raise ValueError("jacobians are required for resolution='joint'")
+            step_grad = self.step[i] * grads[i] if coordinated else _NO_GRADIENT
+            max_steer = self.max_steer if coordinated else None
+            room = self._room(i) if J is not None else None
+            J_eff = _EYE6 if J is None else J
+            geo_o, geo_f = obj.local(eta.alpha_o), fin.local(eta.alpha_f)
+            if self.compiled:
+                V_pf, rate = np.empty(6), np.empty(2)
+                C = np.empty((m, 6)) if few_joints else _NO_ROWS
+                status, steer, met = kernels.finger_motion(
+                    geo_o.packed,
+                    geo_f.packed,
+                    eta.psi,
+                    V_po,
+                    J_eff,
+                    B,
+                    mode,
+                    step_grad,
+                    -1.0 if max_steer is None else max_steer,
+                    *(room or (_NO_ROOM, _NO_ROOM)),
+                    LIMIT_MARGIN,
+                    LIMIT_HORIZON,
+                    RTOL,
+                    V_pf,
+                    rate,
+                    C,
                 )
+                if status == OSCULATE:
+                    raise ValueError(
+                        "K_f + K~_o is singular: the surfaces osculate (e.g. plane on plane)"
+                    )
+                C = C if few_joints else None
+            else:
+                V_pf, rate, C, steer, met = finger_motion(
+                    geo_o,
+                    geo_f,
+                    eta.psi,
+                    V_po,
+                    J_eff,
+                    B,
+                    mode,
+                    step_grad,
+                    max_steer,
+                    room,
+                    few_joints,
+                )
+            if mode == JOINT_SPACE:
                 if not met:
                     self._warn_once(
                         ("unmet", i),
                         f"finger {i}: its contact constraints cannot be met at this "
                         f"configuration (a singular one?); its joint rates meet them in least squares",
                     )
-                V_pf = J_eff @ theta_dot
-                if coordinated:
-                    freedom.append(steer)
-                    if steer == 0:
-                        hint = (
-                            " (use model='pcwf': a soft finger's no-spin row takes the last freedom)"
-                            if self.model == "sf"
-                            else ""
-                        )
-                        self._warn_once(
-                            ("no rolling", i),
-                            f"finger {i}: the {self.model!r} contact constraints "
-                            f"leave its {joints} joints no rolling freedom; the coordinated law "
-                            f"follows the individual law on it{hint}",
-                        )
-            else:
-                V_pf = individual_fingertip_twist(self.B, Ad_lo_f, a, self.resolution, J)
-            if few_joints:
-                C = self.B.T @ Ad_lo_f
-            # The contact's resulting motion, from Montana's equations (eq. 10's α̇_o), under
-            # V_{l_o l_f} = Ad_{g_{l_f l_o}}(Ṽ − a) in L_f (= contact_velocity(…, V_po, V_pf)).
-            V_lolf = _lf_from_lo((Ad_lo_f @ V_pf - a).tolist(), eta.psi)
+                if coordinated and steer == 0:
+                    hint = (
+                        " (use model='pcwf': a soft finger's no-spin row takes the last freedom)"
+                        if self.model == "sf"
+                        else ""
+                    )
+                    self._warn_once(
+                        ("no rolling", i),
+                        f"finger {i}: the {self.model!r} contact constraints "
+                        f"leave its {J_eff.shape[1]} joints no rolling freedom; the coordinated law "
+                        f"follows the individual law on it{hint}",
+                    )
             twists.append(V_pf)
-            rates.append(np.array(montana_rates(geo_o, geo_f, eta.psi, V_lolf)[1]))
+            rates.append(rate)
             rows.append(C)
+            freedom.append(int(steer))
         return CoordinatedMotion(
             fingertip_twists=twists,
             alpha_o_dot=rates,

@@ -9,9 +9,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from motion.lstsq import constrained_dls
+from motion import kernels
+from motion.lstsq import RTOL, constrained_dls
 from motion.rigid import check_pose, inverse, log_se3
 from motion.se3 import adjoint_apply, adjoint_inverse_rp, exp_se3
+
+_NO_ROWS = np.empty((0, 6))
 
 
 def revolute_twist(axis, point) -> np.ndarray:
@@ -306,6 +309,8 @@ class DLSInverseKinematics:
         self.lower = lower
         self.upper = upper
         self.weights = self._check_weights(weights)
+        #: Per finger (kept rows, W^½) of its weights (:meth:`_rows`).
+        self._kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     @staticmethod
     def _check_weights(weights):
@@ -352,25 +357,43 @@ class DLSInverseKinematics:
             raise ValueError("no finger model: the sensed state must supply each finger's jacobian")
         return self.chains[finger].body_jacobian(theta)
 
-    def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
+    def _rows(self, finger: int) -> tuple[np.ndarray, np.ndarray]:
+        """(kept rows, their W^½) of ``finger``'s task-space weights, for the kernel."""
+        rows = self._kept.get(finger)
+        if rows is None:
+            w = self.finger_weights(finger)
+            keep = np.arange(6) if w is None else np.flatnonzero(w > 0)
+            scale = np.ones(6) if w is None else np.sqrt(w[keep])
+            rows = self._kept[finger] = (keep, scale)
+        return rows
+
+    def _step(self, finger: int, theta, twist, jacobian, dt: float, rows: np.ndarray):
+        """(θ_cmd, θ̇) from the compiled joint step (:func:`motion.kernels.joint_step`)."""
         theta = np.asarray(theta, dtype=float)
+        J = np.asarray(jacobian, dtype=float)
+        V = np.asarray(twist, dtype=float)
+        if J.shape != (6, theta.size) or V.shape != (6,):
+            raise ValueError(
+                f"finger {finger}: jacobian must be (6, {theta.size}) and twist a 6-vector, "
+                f"got {J.shape} and {V.shape}"
+            )
         lo, hi = self._limits(finger, theta.size)
-        # The weights were checked on construction.
-        J, V = _weighted_rows(
-            np.asarray(jacobian, dtype=float),
-            np.asarray(twist, dtype=float),
-            self.finger_weights(finger),
+        keep, scale = self._rows(finger)
+        theta_cmd, rates = np.empty(theta.size), np.empty(theta.size)
+        kernels.joint_step(
+            J, V, keep, scale, rows, theta, lo, hi, float(dt), self.damping, RTOL, theta_cmd, rates
         )
-        rates = _limited_dls_rates(J, V, theta, lo, hi, dt, self.damping)
-        return np.clip(theta + rates * dt, lo, hi), rates
+        return theta_cmd, rates
+
+    def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
+        """(θ_cmd, θ̇): the limited DLS rates of the (weighted) twist
+        (:func:`limited_dls_rates`) and θ + θ̇ dt within the limits."""
+        return self._step(finger, theta, twist, jacobian, dt, _NO_ROWS)
 
     def prioritised_joint_step(self, finger: int, theta, twist, jacobian, dt: float, rows):
         """:meth:`joint_step` with the twist's ``rows`` (m × 6, e.g. the contact rows of
         ``CoordinatedMotion.contact_rows``) realised first (:func:`prioritised_dls_rates`)."""
-        theta = np.asarray(theta, dtype=float)
-        lo, hi = self._limits(finger, theta.size)
-        J, V = np.asarray(jacobian, dtype=float), np.asarray(twist, dtype=float)
         C = np.asarray(rows, dtype=float)
-        Jw, Vw = _weighted_rows(J, V, self.finger_weights(finger))
-        rates = _prioritised_dls_rates(C @ J, C @ V, Jw, Vw, theta, lo, hi, dt, self.damping)
-        return np.clip(theta + rates * dt, lo, hi), rates
+        if C.ndim != 2 or C.shape[1] != 6:
+            raise ValueError(f"rows must be an (m, 6) array of twist rows, got shape {C.shape}")
+        return self._step(finger, theta, twist, jacobian, dt, C)

@@ -51,15 +51,25 @@ class LocalGeometry(NamedTuple):
     metric: np.ndarray  # M (2×2)
     curvature: np.ndarray  # K (2×2)
     torsion: np.ndarray  # T (2,)
+    #: All five in one 22-vector (point, frame row by row, metric, curvature, torsion),
+    #: the others its views: the compiled kernels' input (motion.kernels).
+    packed: np.ndarray
 
 
 _CACHE_SIZE = 32
 
 
-def _frozen(*arrays):
-    for a in arrays:
-        a.setflags(write=False)
-    return arrays
+def packed_geometry(packed: np.ndarray) -> LocalGeometry:
+    """The read-only :class:`LocalGeometry` whose parts are views of ``packed`` (22,)."""
+    packed.setflags(write=False)
+    return LocalGeometry(
+        packed[0:3],
+        packed[3:12].reshape(3, 3),
+        packed[12:16].reshape(2, 2),
+        packed[16:20].reshape(2, 2),
+        packed[20:22],
+        packed,
+    )
 
 
 class Surface(ABC):
@@ -124,16 +134,18 @@ class Surface(ABC):
         )
         h0, h1, h3 = e * m, e * n + f * l, f * n + g * l  # II M⁻¹ (K is symmetric: no (1, 0) entry)
         k01 = -(m * h1)
-        K = np.array([[-(m * h0), k01], [k01, -(n * h1 + l * h3)]])
         # T = [y·c_uu, y·c_uv] / |c_u| M⁻¹.
         t0, t1 = (y0 * p0 + y1 * p1 + y2 * p2) / ncu, (y0 * q0 + y1 * q1 + y2 * q2) / ncu
-        return LocalGeometry(
-            *_frozen(
-                np.array(c, dtype=float),
-                np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]]),
-                np.array([[ncu, xcv], [0.0, ny]]),
-                K,
-                np.array([t0 * m, t0 * n + t1 * l]),
+        return packed_geometry(
+            np.array(
+                [
+                    *c,
+                    *(x0, y0, z0, x1, y1, z1, x2, y2, z2),
+                    *(ncu, xcv, 0.0, ny),
+                    *(-(m * h0), k01, k01, -(n * h1 + l * h3)),
+                    *(t0 * m, t0 * n + t1 * l),
+                ],
+                dtype=float,
             )
         )
 
