@@ -16,6 +16,7 @@ from grasp_forces.contact import MODELS
 from motion import mat2
 from motion.rigid import inverse, pose, relative_body_velocity
 from motion.se3 import adjoint_inverse_apply
+from motion.surface_kernels import surface_code, tactile_contacts
 from motion.surfaces import Plane, Sphere, Surface
 from motion.types import ContactCoordinates
 
@@ -258,3 +259,56 @@ def contact_from_tactile(
         (obj.local(alpha_o).frame[:, 0] @ R_of) @ finger.local(alpha_f).frame[:, :2]
     ).tolist()
     return ContactCoordinates(alpha_f=alpha_f, alpha_o=alpha_o, psi=math.atan2(-a01, a00))
+
+
+class TactileContacts:
+    """:func:`contact_from_tactile` for every finger of a tick: in one compiled call
+    (:func:`motion.surface_kernels.tactile_contacts`) where object and fingertips are
+    built-in surfaces (:attr:`compiled`), which also leaves the local geometries at the
+    contacts in the surfaces' caches; else finger by finger."""
+
+    def __init__(self, obj: Surface, fingertips):
+        self.obj, self.fingertips = obj, list(fingertips)
+        codes = [surface_code(s) for s in (obj, *self.fingertips)]
+        self.compiled = all(c is not None for c in codes)
+        if self.compiled:
+            (self._kind_o, self._params_o), *tips = codes  # type: ignore[misc]
+            self._kinds_f = np.array([kind for kind, _ in tips])
+            self._params_f = np.array([params for _, params in tips])
+
+    def __call__(self, points, normals, g_op: np.ndarray, g_pf) -> list[ContactCoordinates]:
+        """η_i from the contact points and unit inward normals (object frame), g_op = g_po⁻¹
+        and the fingertip poses g_pf_i (palm frame), one per finger."""
+        if not self.compiled:
+            return [
+                contact_from_tactile(self.obj, f, p, n, g_op @ g)
+                for f, p, n, g in zip(self.fingertips, points, normals, g_pf)
+            ]
+        k = len(self.fingertips)
+        alphas, psis = np.empty((k, 4)), np.empty(k)
+        geo_o, geo_f = np.empty((k, 22)), np.empty((k, 22))
+        bad = tactile_contacts(
+            self._kind_o,
+            self._params_o,
+            self._kinds_f,
+            self._params_f,
+            np.array(points, dtype=float),
+            np.array(normals, dtype=float),
+            g_op,
+            np.array(g_pf, dtype=float),
+            alphas,
+            psis,
+            geo_o,
+            geo_f,
+        )
+        if bad >= 0:  # the reference says what is wrong
+            f = self.fingertips[bad]
+            contact_from_tactile(self.obj, f, points[bad], normals[bad], g_op @ g_pf[bad])
+            raise ValueError(f"finger {bad}: no contact coordinates from its tactile data")
+        out = []
+        for i, tip in enumerate(self.fingertips):
+            alpha_f, alpha_o = alphas[i, :2], alphas[i, 2:]
+            self.obj.remember(alpha_o, geo_o[i])
+            tip.remember(alpha_f, geo_f[i])
+            out.append(ContactCoordinates.from_checked(alpha_f, alpha_o, float(psis[i])))
+        return out

@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from grasp_forces.kernels import FP, PCWF, X_DIMS, U, grasp_maps
+
 #: Offsets in a packed local geometry (``LocalGeometry.packed``).
 POINT, FRAME, METRIC, CURVATURE, TORSION, PACKED = 0, 3, 12, 16, 20, 22
 #: Modes of :func:`finger_motion`: the coordinated law in closed form (a finger that
@@ -593,3 +595,103 @@ def finger_motion(
     r0, r1 = object_rate(geo_o, geo_f, K, Rp, psi, _mv(Ad, V_pf) - a)
     rate[0], rate[1] = r0, r1
     return OK, steer, met
+
+
+# --- the k-finger grasp quality (motion.quality.GraspMapQuality) -------------------------
+@njit(cache=True)
+def _scaled_grasp_map(geos, model, length):
+    """G(α_o) at frames [x, −y, −z] of the Gauss frames, moment rows / ``length``
+    (:meth:`motion.quality.GraspMapQuality._grasp_map`, through grasp_forces' kernel)."""
+    k = geos.shape[0]
+    positions = np.empty((k, 3))
+    frames = np.empty((k, 3, 3))
+    for i in range(k):
+        for r in range(3):
+            positions[i, r] = geos[i, POINT + r]
+            frames[i, r, 0] = geos[i, FRAME + 3 * r]
+            frames[i, r, 1] = -geos[i, FRAME + 3 * r + 1]
+            frames[i, r, 2] = -geos[i, FRAME + 3 * r + 2]
+    models = np.full(k, model, np.int64)
+    G = np.empty((6, k * X_DIMS[model]))
+    ones = np.ones(k)
+    grasp_maps(positions, frames, models, ones, ones, G, np.empty((6, U * k)))
+    G[3:] *= 1.0 / length
+    return G
+
+
+@njit(cache=True)
+def sigma_min(geos, model, length):
+    """σ_min of the scaled grasp map (:meth:`motion.quality.GraspMapQuality.value`)."""
+    return np.linalg.svd(_scaled_grasp_map(geos, model, length), full_matrices=False)[1][-1]
+
+
+@njit(cache=True)
+def _skew_apply(t, k0, k1, w0, w1, w2):
+    """D w, D = [[0, −t, k0], [t, 0, k1], [−k0, −k1, 0]] (:func:`motion.quality._skew_apply`)."""
+    return -t * w1 + k0 * w2, t * w0 + k1 * w2, -k0 * w0 - k1 * w1
+
+
+@njit(cache=True)
+def _frame_apply(geo, w0, w1, w2):
+    """E w for the Gauss frame E of a packed geometry."""
+    f = FRAME
+    return (
+        geo[f] * w0 + geo[f + 1] * w1 + geo[f + 2] * w2,
+        geo[f + 3] * w0 + geo[f + 4] * w1 + geo[f + 5] * w2,
+        geo[f + 6] * w0 + geo[f + 7] * w1 + geo[f + 8] * w2,
+    )
+
+
+@njit(cache=True)
+def sigma_min_gradient(geos, model, length, grads):
+    """σ_min and its metric gradients ∇_i f = (M_iᵀM_i)⁻¹ (uᵀ ∂G/∂α_i v)ᵀ into ``grads``
+    (k × 2) (:meth:`motion.quality.GraspMapQuality.value_and_gradient`; the reference
+    ``partials`` and ``gradient``)."""
+    U_, s, Vt = np.linalg.svd(_scaled_grasp_map(geos, model, length), full_matrices=False)
+    last = s.size - 1
+    uf0, uf1, uf2 = U_[0, last], U_[1, last], U_[2, last]
+    um0, um1, um2 = U_[3, last] / length, U_[4, last] / length, U_[5, last] / length
+    width = X_DIMS[model]
+    for i in range(geos.shape[0]):
+        geo = geos[i]
+        vi = np.zeros(4)
+        col = i * width
+        for axis in range(4):
+            if (model == FP and axis != 2) or (model == PCWF and axis == 3):
+                continue
+            vi[axis] = Vt[last, col]
+            col += 1
+        sf0, sf1, sf2 = vi[0], -vi[1], -vi[2]
+        sm2 = -vi[3]
+        mt, ct, tt = METRIC, CURVATURE, TORSION
+        m00, m01, m10, m11 = geo[mt], geo[mt + 1], geo[mt + 2], geo[mt + 3]
+        c00, c01, c10, c11 = geo[ct], geo[ct + 1], geo[ct + 2], geo[ct + 3]
+        km = _mul2(c00, c01, c10, c11, m00, m01, m10, m11)  # [x y]ᵀ ∂z/∂α
+        tm0 = geo[tt] * m00 + geo[tt + 1] * m10  # yᵀ ∂x/∂α
+        tm1 = geo[tt] * m01 + geo[tt + 1] * m11
+        f = FRAME
+        x0, x1, x2 = geo[f], geo[f + 3], geo[f + 6]
+        y0, y1, y2 = geo[f + 1], geo[f + 4], geo[f + 7]
+        p0, p1, p2 = geo[POINT], geo[POINT + 1], geo[POINT + 2]
+        r0, r1, r2 = _frame_apply(geo, sf0, sf1, sf2)  # R_c B_f v_i
+        d = np.empty(2)
+        for j in range(2):
+            if j == 0:
+                t, k0, k1 = tm0, km[0], km[2]
+                a0, a1, a2 = m00 * x0, m00 * x1, m00 * x2  # c_u = [x y] M e_1
+            else:
+                t, k0, k1 = tm1, km[1], km[3]
+                a0, a1, a2 = m01 * x0 + m11 * y0, m01 * x1 + m11 * y1, m01 * x2 + m11 * y2
+            df0, df1, df2 = _frame_apply(geo, *_skew_apply(t, k0, k1, sf0, sf1, sf2))
+            e0, e1, e2 = _frame_apply(geo, *_skew_apply(t, k0, k1, 0.0, 0.0, sm2))
+            c0 = a1 * r2 - a2 * r1 + p1 * df2 - p2 * df1 + e0
+            c1 = a2 * r0 - a0 * r2 + p2 * df0 - p0 * df2 + e1
+            c2 = a0 * r1 - a1 * r0 + p0 * df1 - p1 * df0 + e2
+            d[j] = uf0 * df0 + uf1 * df1 + uf2 * df2 + um0 * c0 + um1 * c1 + um2 * c2
+        # (MᵀM)⁻¹ d by Cramer's rule.
+        g00, g01 = m00 * m00 + m10 * m10, m00 * m01 + m10 * m11
+        g11 = m01 * m01 + m11 * m11
+        det = g00 * g11 - g01 * g01
+        grads[i, 0] = (g11 * d[0] - g01 * d[1]) / det
+        grads[i, 1] = (g00 * d[1] - g01 * d[0]) / det
+    return s[last]

@@ -14,7 +14,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from motion.contact_kinematics import contact_from_tactile
+from motion.contact_kinematics import TactileContacts, contact_from_tactile
 from motion.rigid import inverse
 from motion.surfaces import Surface
 from motion.types import (
@@ -186,6 +186,8 @@ class CoSAM2Pipeline:
         self.force_generator = force_generator
         self.compliance = compliance
         self.ik = ik
+        #: η of the fingers from tactile data, all at once (``sensed_contacts``' formulas).
+        self.tactile = TactileContacts(object_surface, self.fingertip_surfaces)
         #: ``ik`` where it is a PrioritisedInverseKinematics, else None.
         self.prioritised_ik = ik if isinstance(ik, PrioritisedInverseKinematics) else None
         self.profile = bool(profile)
@@ -211,7 +213,16 @@ class CoSAM2Pipeline:
         if not np.isfinite(dt) or dt <= 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
         g_op = inverse(sensed.g_po)  # sensed.g_po was checked by SensedState
-        contacts = sensed_contacts(self.object_surface, self.fingertip_surfaces, sensed, g_op)
+        fingers = sensed.fingers
+        if all(f.eta is None for f in fingers):
+            contacts = self.tactile(
+                [f.contact_point for f in fingers],
+                [f.contact_normal for f in fingers],
+                g_op,
+                [f.g_pf for f in fingers],
+            )
+        else:
+            contacts = sensed_contacts(self.object_surface, self.fingertip_surfaces, sensed, g_op)
         t0 = clock()
         target = self.object_motion.target(sensed.time, sensed.g_po, g_op)
         t1 = clock()

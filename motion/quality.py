@@ -14,6 +14,8 @@ import numpy as np
 
 from grasp_forces import Contact, Grasp
 from grasp_forces.contact import MODEL_COLUMNS, MODELS, stacked_grasp_map
+from grasp_forces.kernels import MODEL_CODES
+from motion import kernels
 from motion.contact_kinematics import R_psi3
 from motion.se3 import cross3
 from motion.surfaces import Cylinder, Ellipsoid, Sphere, Surface
@@ -213,11 +215,17 @@ class GraspMapQuality(QualityFunction):
         if model not in MODELS:
             raise ValueError(f"model must be one of {tuple(MODELS)}, got {model!r}")
         self.model = model
+        self._code = MODEL_CODES[model]
         self.length = float(length)
         super().__init__(surface)
 
     def value(self, alphas):
-        return float(np.linalg.svd(self._grasp_map(_alphas(alphas)), compute_uv=False)[-1])
+        """σ_min of the scaled grasp map (compiled: :func:`motion.kernels.sigma_min`)."""
+        return float(kernels.sigma_min(self._packed(_alphas(alphas)), self._code, self.length))
+
+    def _packed(self, alphas) -> np.ndarray:
+        """The packed local geometries (k × 22) at the checked ``alphas``."""
+        return np.array([self.surface.local(a).packed for a in alphas])
 
     def _grasp_map(self, alphas) -> np.ndarray:
         """:func:`grasp_map` from the surface's local geometry, without building a Grasp:
@@ -282,9 +290,12 @@ class GraspMapQuality(QualityFunction):
         return self._value_and_partials(alphas)[1]
 
     def value_and_gradient(self, alphas):
-        alphas = _alphas(alphas)  # checked once: _value_and_partials reuses it
-        f, partials = self._value_and_partials(alphas)
-        return f, self._metric_gradient(alphas, partials)
+        """(σ_min, ∇f) by the compiled kernel (:func:`motion.kernels.sigma_min_gradient`)
+        of :meth:`partials` and :meth:`gradient`, their reference."""
+        alphas = _alphas(alphas)
+        grads = np.empty((len(alphas), 2))
+        f = kernels.sigma_min_gradient(self._packed(alphas), self._code, self.length, grads)
+        return float(f), list(grads)
 
 
 def _frame_apply(E, w) -> tuple[float, float, float]:

@@ -110,6 +110,15 @@ class Surface(ABC):
             geo = cache[key] = self._local(alpha)
         return geo
 
+    def remember(self, alpha: np.ndarray, packed: np.ndarray) -> LocalGeometry:
+        """Keep ``packed`` (22,), this surface's local geometry at the finite α computed
+        elsewhere (a compiled kernel's, :mod:`motion.surface_kernels`), for :meth:`local`."""
+        cache = self.__dict__.setdefault("_local_cache", {})
+        if len(cache) >= _CACHE_SIZE:
+            cache.clear()
+        geo = cache[(float(alpha[0]), float(alpha[1]))] = packed_geometry(packed)
+        return geo
+
     def _local(self, alpha: np.ndarray) -> LocalGeometry:
         # The formulas of the module docstring, in floats (3-vectors and 2×2 blocks).
         (c, (a0, a1, a2), (b0, b1, b2), (p0, p1, p2), (q0, q1, q2), (r0, r1, r2)) = self.chart(

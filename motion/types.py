@@ -46,6 +46,16 @@ class ContactCoordinates:
             raise ValueError("psi must be finite")
         object.__setattr__(self, "psi", psi)
 
+    @classmethod
+    def from_checked(cls, alpha_f: np.ndarray, alpha_o: np.ndarray, psi: float):
+        """η from values known to be finite: two float arrays of shape (2,) and a float
+        (a kernel's output), without the checks of the constructor."""
+        eta = object.__new__(cls)
+        object.__setattr__(eta, "alpha_f", alpha_f)
+        object.__setattr__(eta, "alpha_o", alpha_o)
+        object.__setattr__(eta, "psi", psi)
+        return eta
+
     def as_vector(self) -> np.ndarray:
         """(α_f, α_o, ψ) ∈ R⁵, the paper's Section 2 ordering."""
         return np.concatenate([self.alpha_f, self.alpha_o, [self.psi]])
