@@ -270,11 +270,13 @@ class TactileContacts:
     def __init__(self, obj: Surface, fingertips):
         self.obj, self.fingertips = obj, list(fingertips)
         codes = [surface_code(s) for s in (obj, *self.fingertips)]
-        self.compiled = all(c is not None for c in codes)
+        coded = [c for c in codes if c is not None]
+        #: Whether every surface is a built-in one (the compiled path).
+        self.compiled = len(coded) == len(codes)
         if self.compiled:
-            (self._kind_o, self._params_o), *tips = codes  # type: ignore[misc]
-            self._kinds_f = np.array([kind for kind, _ in tips])
-            self._params_f = np.array([params for _, params in tips])
+            self._kind_o, self._params_o = coded[0]
+            self._kinds_f = np.array([kind for kind, _ in coded[1:]])
+            self._params_f = np.array([params for _, params in coded[1:]])
 
     def __call__(self, points, normals, g_op: np.ndarray, g_pf) -> list[ContactCoordinates]:
         """η_i from the contact points and unit inward normals (object frame), g_op = g_po⁻¹

@@ -371,7 +371,8 @@ class CoordinatedMotionGenerator:
             geo_o, geo_f = obj.local(eta.alpha_o), fin.local(eta.alpha_f)
             if self.compiled:
                 V_pf, rate = np.empty(6), np.empty(2)
-                C = np.empty((m, 6)) if few_joints else _NO_ROWS
+                rows_out = np.empty((m, 6)) if few_joints else _NO_ROWS
+                room_lower, room_upper = (_NO_ROOM, _NO_ROOM) if room is None else room
                 status, steer, met = kernels.finger_motion(
                     geo_o.packed,
                     geo_f.packed,
@@ -382,19 +383,20 @@ class CoordinatedMotionGenerator:
                     mode,
                     step_grad,
                     -1.0 if max_steer is None else max_steer,
-                    *(room or (_NO_ROOM, _NO_ROOM)),
+                    room_lower,
+                    room_upper,
                     LIMIT_MARGIN,
                     LIMIT_HORIZON,
                     RTOL,
                     V_pf,
                     rate,
-                    C,
+                    rows_out,
                 )
                 if status == OSCULATE:
                     raise ValueError(
                         "K_f + K~_o is singular: the surfaces osculate (e.g. plane on plane)"
                     )
-                C = C if few_joints else None
+                C: np.ndarray | None = rows_out if few_joints else None
             else:
                 V_pf, rate, C, steer, met = finger_motion(
                     geo_o,

@@ -137,17 +137,17 @@ def lexicographic_lstsq(A, b, starts, rtol, x, ranks):
                 Z = np.zeros((n, 0))
             ranks[t] = k
             continue
-        U, s, Vt = np.linalg.svd(M, full_matrices=True)
+        U, sv, Vt = np.linalg.svd(M, full_matrices=True)
         k = 0
         if cut > 0.0:
-            for v in s:
+            for v in sv:
                 if v > cut:
                     k += 1
         if k:
             W = _mtm(U[:, :k], R)  # Uₖᵀ R / s
             for i in range(k):
                 for c in range(q):
-                    W[i, c] /= s[i]
+                    W[i, c] /= sv[i]
             x += _mm(Z, _mtm(Vt[:k], W))
         Z = _mm(Z, np.ascontiguousarray(Vt[k:].T))
         ranks[t] = k

@@ -18,6 +18,7 @@ import numpy as np
 from motion import se3
 from motion.rigid import check_pose, inverse, log_se3
 from motion.se3 import cross
+from motion.se3_kernels import object_target
 from motion.types import ObjectTarget
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -86,10 +87,23 @@ class ObjectMotionGenerator(ABC):
         if self.start_pose is None:
             self.start_pose = g_po.copy()
         g_d, V_d = self.reference(float(t) - self.t0)
-        wrench = gravity_wrench(g_po[:3, :3], self.mass, self.com, self.gravity) + self.task_wrench
-        return ObjectTarget(
-            pose=g_d, twist=tracking_twist(g_po, g_d, V_d, self.gain, g_op), wrench=wrench
+        g_d, V_d = np.asarray(g_d, dtype=float), np.asarray(V_d, dtype=float)
+        # tracking_twist and gravity_wrench + the task wrench, in one compiled call.
+        twist, wrench = np.empty(6), np.empty(6)
+        object_target(
+            g_po,
+            g_op,
+            g_d,
+            V_d,
+            self.gain,
+            self.mass,
+            self.com,
+            self.gravity,
+            self.task_wrench,
+            twist,
+            wrench,
         )
+        return ObjectTarget(pose=g_d, twist=twist, wrench=wrench)
 
 
 class StraightLineMotion(ObjectMotionGenerator):

@@ -12,6 +12,7 @@ cached on disk (``cache=True``).
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 from numba import njit
@@ -27,13 +28,13 @@ def surface_code(surface: Surface) -> tuple[int, np.ndarray] | None:
     (a subclass included: it may override its chart)."""
     kind = type(surface)
     if kind is Sphere:
-        return SPHERE, np.full(3, surface.radius)
+        return SPHERE, np.full(3, cast(Sphere, surface).radius)
     if kind is Ellipsoid:
-        return ELLIPSOID, surface.axes.copy()
+        return ELLIPSOID, cast(Ellipsoid, surface).axes.copy()
     if kind is Plane:
         return PLANE, np.zeros(3)
     if kind is Cylinder:
-        return CYLINDER, np.array([surface.radius, 0.0, 0.0])
+        return CYLINDER, np.array([cast(Cylinder, surface).radius, 0.0, 0.0])
     return None
 
 
@@ -72,6 +73,8 @@ def local_geometry(d, out):
     a0, a1, a2 = d[1, 0], d[1, 1], d[1, 2]
     b0, b1, b2 = d[2, 0], d[2, 1], d[2, 2]
     ncu = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    if not ncu > 0.0:
+        return False
     x0, x1, x2 = a0 / ncu, a1 / ncu, a2 / ncu
     xcv = x0 * b0 + x1 * b1 + x2 * b2
     y0, y1, y2 = b0 - x0 * xcv, b1 - x1 * xcv, b2 - x2 * xcv
@@ -102,8 +105,9 @@ def local_geometry(d, out):
 def _unit(n0, n1, n2):
     """n/‖n‖ and whether n is a nonzero finite vector (``motion.surfaces._unit``)."""
     norm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-    ok = math.isfinite(norm) and norm >= 1e-12
-    return n0 / norm, n1 / norm, n2 / norm, ok
+    if not (math.isfinite(norm) and norm >= 1e-12):
+        return 0.0, 0.0, 0.0, False
+    return n0 / norm, n1 / norm, n2 / norm, True
 
 
 @njit(cache=True)
