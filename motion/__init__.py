@@ -16,6 +16,7 @@ from motion.object_motion import (
     WaypointMotion,
 )
 from motion.pipeline import (
+    BatchInverseKinematics,
     ComplianceController,
     CoSAM2Pipeline,
     ForceGenerator,
@@ -40,6 +41,7 @@ from motion.types import (
 
 __all__ = [
     "LAWS",
+    "BatchInverseKinematics",
     "CoSAM2Pipeline",
     "ComplianceController",
     "ComplianceMotionController",

@@ -38,7 +38,7 @@ from motion.contact_kinematics import (
     rolling_rate_rows,
     wrench_basis,
 )
-from motion.kernels import CLOSED_FORM, CONTACT, FINGERTIP, JOINT, JOINT_SPACE, OSCULATE
+from motion.kernels import CLOSED_FORM, CONTACT, FINGERTIP, JOINT, JOINT_SPACE
 from motion.lstsq import RTOL, min_norm, prioritised_lstsq
 from motion.quality import (
     ContactDistanceQuality,
@@ -146,10 +146,6 @@ def individual_fingertip_twist(B, Ad_lo_f, a, resolution: str, jacobian=None) ->
 #: The law each individual-law resolution solves (:func:`finger_motion`'s modes).
 INDIVIDUAL_MODES = {"contact": CONTACT, "fingertip": FINGERTIP, "joint": JOINT}
 _RESOLUTION = {mode: name for name, mode in INDIVIDUAL_MODES.items()}
-_NO_ROOM = np.empty(0)
-_NO_ROWS = np.empty((0, 6))
-_NO_GRADIENT = np.zeros(2)
-_NO_GRADIENT.setflags(write=False)
 _EYE6 = np.eye(6)
 _EYE6.setflags(write=False)
 
@@ -331,109 +327,69 @@ class CoordinatedMotionGenerator:
             raise ValueError(f"contacts has {len(contacts)} entries, expected {k}")
         if jacobians is not None and len(jacobians) != k:
             raise ValueError(f"jacobians has {len(jacobians)} entries, expected {k}")
-        obj = self.object_surface
         coordinated = self.law == "coordinated"
         alphas = [c.alpha_o for c in contacts]
-        grads: list[np.ndarray] = []
         if coordinated:
             quality, grads = self.quality.value_and_gradient(alphas)
+            step_grads = self.step[:, None] * np.array(grads)  # λ_i ℓ² ∇_i f
         else:
-            quality = self.quality.value(alphas)
-        twists, rates, freedom = [], [], []
-        rows: list[np.ndarray | None] = []
-        B, m = self.B, self.B.shape[1]
-        for i, (fin, eta) in enumerate(zip(self.fingertip_surfaces, contacts)):
-            J = (
-                None
-                if jacobians is None or jacobians[i] is None
-                else np.asarray(jacobians[i], dtype=float)
+            quality, step_grads = self.quality.value(alphas), np.zeros((k, 2))
+        Js = [
+            None if jacobians is None or jacobians[i] is None else np.asarray(jacobians[i], float)
+            for i in range(k)
+        ]
+        modes = [self._mode(i, J, coordinated) for i, J in enumerate(Js)]
+        rooms = [None if J is None else self._room(i) for i, J in enumerate(Js)]
+        max_steer = self.max_steer if coordinated else None
+        few = [J is not None and J.shape[1] < 6 for J in Js]
+        if self.compiled:
+            fingers = self._compiled_fingers(
+                V_po, contacts, Js, modes, step_grads, max_steer, rooms
             )
-            few_joints = J is not None and J.shape[1] < 6
-            if coordinated and not few_joints:
-                mode = CLOSED_FORM
-            elif coordinated or self.resolution == "rolling":
-                mode = JOINT_SPACE
-                joints = 6 if J is None else J.shape[1]
-                if joints < m:
-                    raise ValueError(
-                        f"finger {i}: its {joints} joints cannot meet the {m} {self.model!r} contact "
-                        f"constraints (rolling without slip) for a general object motion; use a contact model "
-                        f"with fewer constraints (model='pcwf': 3) or a finger with more joints"
-                    )
-            else:
-                mode = INDIVIDUAL_MODES[self.resolution]
-                if mode == JOINT and J is None:
-                    raise ValueError("jacobians are required for resolution='joint'")
-            step_grad = self.step[i] * grads[i] if coordinated else _NO_GRADIENT
-            max_steer = self.max_steer if coordinated else None
-            room = self._room(i) if J is not None else None
-            J_eff = _EYE6 if J is None else J
-            geo_o, geo_f = obj.local(eta.alpha_o), fin.local(eta.alpha_f)
-            if self.compiled:
-                V_pf, rate = np.empty(6), np.empty(2)
-                rows_out = np.empty((m, 6)) if few_joints else _NO_ROWS
-                room_lower, room_upper = (_NO_ROOM, _NO_ROOM) if room is None else room
-                status, steer, met = kernels.finger_motion(
-                    geo_o.packed,
-                    geo_f.packed,
+        else:
+            fingers = [
+                finger_motion(
+                    self.object_surface.local(eta.alpha_o),
+                    fin.local(eta.alpha_f),
                     eta.psi,
                     V_po,
-                    J_eff,
-                    B,
-                    mode,
-                    step_grad,
-                    -1.0 if max_steer is None else max_steer,
-                    room_lower,
-                    room_upper,
-                    LIMIT_MARGIN,
-                    LIMIT_HORIZON,
-                    RTOL,
-                    V_pf,
-                    rate,
-                    rows_out,
-                )
-                if status == OSCULATE:
-                    raise ValueError(
-                        "K_f + K~_o is singular: the surfaces osculate (e.g. plane on plane)"
-                    )
-                C: np.ndarray | None = rows_out if few_joints else None
-            else:
-                V_pf, rate, C, steer, met = finger_motion(
-                    geo_o,
-                    geo_f,
-                    eta.psi,
-                    V_po,
-                    J_eff,
-                    B,
+                    _EYE6 if J is None else J,
+                    self.B,
                     mode,
                     step_grad,
                     max_steer,
                     room,
-                    few_joints,
+                    f,
                 )
-            if mode == JOINT_SPACE:
-                if not met:
-                    self._warn_once(
-                        ("unmet", i),
-                        f"finger {i}: its contact constraints cannot be met at this "
-                        f"configuration (a singular one?); its joint rates meet them in least squares",
-                    )
-                if coordinated and steer == 0:
-                    hint = (
-                        " (use model='pcwf': a soft finger's no-spin row takes the last freedom)"
-                        if self.model == "sf"
-                        else ""
-                    )
-                    self._warn_once(
-                        ("no rolling", i),
-                        f"finger {i}: the {self.model!r} contact constraints "
-                        f"leave its {J_eff.shape[1]} joints no rolling freedom; the coordinated law "
-                        f"follows the individual law on it{hint}",
-                    )
-            twists.append(V_pf)
-            rates.append(rate)
-            rows.append(C)
-            freedom.append(int(steer))
+                for fin, eta, J, mode, step_grad, room, f in zip(
+                    self.fingertip_surfaces, contacts, Js, modes, step_grads, rooms, few
+                )
+            ]
+        for i, ((*_, steer, met), mode, J) in enumerate(zip(fingers, modes, Js)):
+            if mode != JOINT_SPACE:
+                continue
+            if not met:
+                self._warn_once(
+                    ("unmet", i),
+                    f"finger {i}: its contact constraints cannot be met at this "
+                    f"configuration (a singular one?); its joint rates meet them in least squares",
+                )
+            if coordinated and steer == 0:
+                hint = (
+                    " (use model='pcwf': a soft finger's no-spin row takes the last freedom)"
+                    if self.model == "sf"
+                    else ""
+                )
+                self._warn_once(
+                    ("no rolling", i),
+                    f"finger {i}: the {self.model!r} contact constraints "
+                    f"leave its {6 if J is None else J.shape[1]} joints no rolling freedom; the "
+                    f"coordinated law follows the individual law on it{hint}",
+                )
+        twists = [f[0] for f in fingers]
+        rates = [f[1] for f in fingers]
+        rows = [f[2] for f in fingers]
+        freedom = [f[3] for f in fingers]
         return CoordinatedMotion(
             fingertip_twists=twists,
             alpha_o_dot=rates,
@@ -441,6 +397,75 @@ class CoordinatedMotionGenerator:
             contact_rows=rows if any(r is not None for r in rows) else None,
             rolling_freedom=freedom if coordinated else None,
         )
+
+    def _mode(self, finger: int, J: np.ndarray | None, coordinated: bool) -> int:
+        """The law of ``finger`` (:func:`finger_motion`'s mode) with its body Jacobian J;
+        ValueError where the finger cannot follow it."""
+        few_joints = J is not None and J.shape[1] < 6
+        if coordinated and not few_joints:
+            return CLOSED_FORM
+        if coordinated or self.resolution == "rolling":
+            joints, rows = 6 if J is None else J.shape[1], self.B.shape[1]
+            if joints < rows:
+                raise ValueError(
+                    f"finger {finger}: its {joints} joints cannot meet the {rows} {self.model!r} contact "
+                    f"constraints (rolling without slip) for a general object motion; use a contact model "
+                    f"with fewer constraints (model='pcwf': 3) or a finger with more joints"
+                )
+            return JOINT_SPACE
+        if self.resolution == "joint" and J is None:
+            raise ValueError("jacobians are required for resolution='joint'")
+        return INDIVIDUAL_MODES[self.resolution]
+
+    def _compiled_fingers(self, V_po, contacts, Js, modes, step_grads, max_steer, rooms) -> list:
+        """:func:`finger_motion`'s results by the compiled kernel: one call for all fingers
+        where their Jacobians have one shape, else one per finger."""
+        k, m = len(contacts), self.B.shape[1]
+        groups = (
+            [range(k)]
+            if len({None if J is None else J.shape for J in Js}) == 1
+            else [range(i, i + 1) for i in range(k)]
+        )
+        out: list = [None] * k
+        for group in groups:
+            first, size = group[0], len(group)
+            J = Js[first]
+            few = J is not None and J.shape[1] < 6
+            no_room = rooms[first] is None
+            V_pf, rates = np.empty((size, 6)), np.empty((size, 2))
+            Cs = np.empty((size, m if few else 0, 6))
+            steered, met = np.empty(size, np.int64), np.empty(size, np.bool_)
+            bad = kernels.fingers_motion(
+                np.array([self.object_surface.local(contacts[i].alpha_o).packed for i in group]),
+                np.array(
+                    [self.fingertip_surfaces[i].local(contacts[i].alpha_f).packed for i in group]
+                ),
+                np.array([contacts[i].psi for i in group]),
+                V_po,
+                np.array([_EYE6 if Js[i] is None else Js[i] for i in group]),
+                self.B,
+                modes[first],
+                np.ascontiguousarray(step_grads[first : first + size]),
+                -1.0 if max_steer is None else max_steer,
+                np.empty((size, 0)) if no_room else np.array([rooms[i][0] for i in group]),
+                np.empty((size, 0)) if no_room else np.array([rooms[i][1] for i in group]),
+                LIMIT_MARGIN,
+                LIMIT_HORIZON,
+                RTOL,
+                V_pf,
+                rates,
+                Cs,
+                steered,
+                met,
+            )
+            if bad >= 0:
+                raise ValueError(
+                    f"finger {first + bad}: K_f + K~_o is singular: the surfaces osculate "
+                    f"(e.g. plane on plane)"
+                )
+            for j, i in enumerate(group):
+                out[i] = (V_pf[j], rates[j], Cs[j] if few else None, int(steered[j]), bool(met[j]))
+        return out
 
     def _room(self, finger: int) -> tuple[np.ndarray, np.ndarray] | None:
         """(θ − lower, upper − θ) of ``finger`` where its limits and positions are known."""

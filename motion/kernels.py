@@ -324,6 +324,31 @@ def joint_step(J, V, keep, scale, C, theta, lower, upper, dt, damping, rtol, the
         theta_cmd[j] = _clip(theta[j] + out[j] * dt, lower[j], upper[j])
 
 
+@njit(cache=True)
+def joint_steps(
+    Js, Vs, keeps, counts, scales, Cs, thetas, lowers, uppers, dt, damping, rtol, theta_cmds, rates
+):
+    """:func:`joint_step` of k fingers with as many joints (rows i of every argument; the
+    first ``counts[i]`` of ``keeps[i]`` and ``scales[i]`` are finger i's weighted rows)."""
+    for i in range(Js.shape[0]):
+        c = counts[i]
+        joint_step(
+            Js[i],
+            Vs[i],
+            keeps[i, :c],
+            scales[i, :c],
+            Cs[i],
+            thetas[i],
+            lowers[i],
+            uppers[i],
+            dt,
+            damping,
+            rtol,
+            theta_cmds[i],
+            rates[i],
+        )
+
+
 # --- one finger of the Coordinated Motion Generator (motion.coordinated) -----------------
 @njit(cache=True)
 def _frame(geo, offset):
@@ -595,6 +620,56 @@ def finger_motion(
     r0, r1 = object_rate(geo_o, geo_f, K, Rp, psi, _mv(Ad, V_pf) - a)
     rate[0], rate[1] = r0, r1
     return OK, steer, met
+
+
+@njit(cache=True)
+def fingers_motion(
+    geos_o,
+    geos_f,
+    psis,
+    V_po,
+    Js,
+    B,
+    mode,
+    step_grads,
+    max_steer,
+    rooms_lower,
+    rooms_upper,
+    margin,
+    horizon,
+    rtol,
+    V_pf,
+    rates,
+    Cs,
+    steered,
+    met,
+):
+    """:func:`finger_motion` of k fingers with as many joints (rows i of every argument;
+    ``rooms_lower`` with no columns: no limit damper).  Returns −1, or the first finger
+    whose surfaces osculate."""
+    for i in range(geos_o.shape[0]):
+        status, steered[i], met[i] = finger_motion(
+            geos_o[i],
+            geos_f[i],
+            psis[i],
+            V_po,
+            Js[i],
+            B,
+            mode,
+            step_grads[i],
+            max_steer,
+            rooms_lower[i],
+            rooms_upper[i],
+            margin,
+            horizon,
+            rtol,
+            V_pf[i],
+            rates[i],
+            Cs[i],
+        )
+        if status != OK:
+            return i
+    return -1
 
 
 # --- the k-finger grasp quality (motion.quality.GraspMapQuality) -------------------------

@@ -311,6 +311,8 @@ class DLSInverseKinematics:
         self.weights = self._check_weights(weights)
         #: Per finger (kept rows, W^½) of its weights (:meth:`_rows`).
         self._kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        #: Per (fingers, joints) the stacked limits and rows (:meth:`_stacked`).
+        self._stacks: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
 
     @staticmethod
     def _check_weights(weights):
@@ -384,6 +386,72 @@ class DLSInverseKinematics:
             J, V, keep, scale, rows, theta, lo, hi, float(dt), self.damping, RTOL, theta_cmd, rates
         )
         return theta_cmd, rates
+
+    def joint_steps(self, thetas, twists, jacobians, dt: float, rows=None) -> list:
+        """(θ_cmd, θ̇) of every finger i: :meth:`prioritised_joint_step` with ``rows[i]``
+        where given, else :meth:`joint_step` — in one compiled call
+        (:func:`motion.kernels.joint_steps`) where the fingers have as many joints and rows."""
+        k = len(thetas)
+        rows = [None] * k if rows is None else list(rows)
+        thetas = [np.asarray(t, dtype=float) for t in thetas]
+        Cs = [None if C is None else np.asarray(C, dtype=float) for C in rows]
+        if (
+            len({t.shape for t in thetas}) != 1
+            or len({None if C is None else C.shape for C in Cs}) != 1
+            or Cs[0] is not None
+            and (Cs[0].ndim != 2 or Cs[0].shape[1] != 6)
+        ):
+            return [
+                self.joint_step(i, t, V, J, dt)
+                if C is None
+                else self.prioritised_joint_step(i, t, V, J, dt, C)
+                for i, (t, V, J, C) in enumerate(zip(thetas, twists, jacobians, Cs))
+            ]
+        n = thetas[0].size
+        J, V = np.array(jacobians, dtype=float), np.array(twists, dtype=float)
+        if J.shape != (k, 6, n) or V.shape != (k, 6):
+            raise ValueError(
+                f"jacobians must be {k} (6, {n}) arrays and twists {k} 6-vectors, "
+                f"got {J.shape} and {V.shape}"
+            )
+        lower, upper, keeps, counts, scales = self._stacked(k, n)
+        theta_cmd, rates = np.empty((k, n)), np.empty((k, n))
+        kernels.joint_steps(
+            J,
+            V,
+            keeps,
+            counts,
+            scales,
+            np.empty((k, 0, 6)) if Cs[0] is None else np.array(Cs),
+            np.array(thetas),
+            lower,
+            upper,
+            float(dt),
+            self.damping,
+            RTOL,
+            theta_cmd,
+            rates,
+        )
+        return list(zip(theta_cmd, rates))
+
+    def _stacked(self, k: int, n: int) -> tuple[np.ndarray, ...]:
+        """Limits and weighted rows of fingers 0 … k−1 (n joints each) as the rows of
+        arrays, for :func:`motion.kernels.joint_steps`; computed once."""
+        stacked = self._stacks.get((k, n))
+        if stacked is None:
+            limits = [self._limits(i, n) for i in range(k)]
+            rows = [self._rows(i) for i in range(k)]
+            keeps, scales = np.zeros((k, 6), np.int64), np.zeros((k, 6))
+            for i, (keep, scale) in enumerate(rows):
+                keeps[i, : keep.size], scales[i, : keep.size] = keep, scale
+            stacked = self._stacks[(k, n)] = (
+                np.array([lo for lo, _ in limits], dtype=float),
+                np.array([hi for _, hi in limits], dtype=float),
+                keeps,
+                np.array([keep.size for keep, _ in rows]),
+                scales,
+            )
+        return stacked
 
     def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
         """(θ_cmd, θ̇): the limited DLS rates of the (weighted) twist

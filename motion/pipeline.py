@@ -113,6 +113,23 @@ class PrioritisedInverseKinematics(InverseKinematics, Protocol):
         where it cannot hold), the twist's other rows in least squares within that."""
 
 
+@runtime_checkable
+class BatchInverseKinematics(PrioritisedInverseKinematics, Protocol):
+    """A PrioritisedInverseKinematics that also steps every finger at once — the optional
+    method the pipeline uses in place of one call per finger."""
+
+    def joint_steps(
+        self,
+        thetas: Sequence[np.ndarray],
+        twists: Sequence[np.ndarray],
+        jacobians: Sequence[np.ndarray],
+        dt: float,
+        rows: Sequence[np.ndarray | None] | None = None,
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(θ_cmd, θ̇) of every finger i: :meth:`prioritised_joint_step` with ``rows[i]``
+        where given, else :meth:`joint_step`."""
+
+
 def sensed_contacts(
     obj: Surface, fingertips: Sequence[Surface], sensed: SensedState, g_op: np.ndarray | None = None
 ) -> list[ContactCoordinates]:
@@ -190,6 +207,8 @@ class CoSAM2Pipeline:
         self.tactile = TactileContacts(object_surface, self.fingertip_surfaces)
         #: ``ik`` where it is a PrioritisedInverseKinematics, else None.
         self.prioritised_ik = ik if isinstance(ik, PrioritisedInverseKinematics) else None
+        #: ``ik`` where it is a BatchInverseKinematics, else None.
+        self.batch_ik = ik if isinstance(ik, BatchInverseKinematics) else None
         self.profile = bool(profile)
 
     def _jacobian(self, i: int, f: FingerSensing) -> np.ndarray:
@@ -240,20 +259,25 @@ class CoSAM2Pipeline:
             motion.fingertip_twists, forces.fingertip_wrenches, measured
         )
         t5 = clock()
-        commands, ik_time = [], t2 - t1
+        ik_time = t2 - t1
         rows = motion.contact_rows or [None] * len(twists)
-        for i, (f, J, V, C) in enumerate(zip(sensed.fingers, jacobians, twists, rows)):
-            t = clock()
-            if C is not None and self.prioritised_ik is not None:
-                theta_cmd, theta_dot = self.prioritised_ik.prioritised_joint_step(
-                    i, f.theta, V, J, dt, C
-                )
-            else:
-                theta_cmd, theta_dot = self.ik.joint_step(i, f.theta, V, J, dt)
-            ik_time += clock() - t
-            commands.append(
-                FingerCommand(theta=theta_cmd, theta_dot=theta_dot, twist=np.asarray(V))
+        t = clock()
+        if self.batch_ik is not None:
+            steps = self.batch_ik.joint_steps(
+                [f.theta for f in fingers], twists, jacobians, dt, rows
             )
+        else:
+            steps = [
+                self.ik.joint_step(i, f.theta, V, J, dt)
+                if C is None or self.prioritised_ik is None
+                else self.prioritised_ik.prioritised_joint_step(i, f.theta, V, J, dt, C)
+                for i, (f, J, V, C) in enumerate(zip(fingers, jacobians, twists, rows))
+            ]
+        ik_time += clock() - t
+        commands = [
+            FingerCommand(theta=theta_cmd, theta_dot=theta_dot, twist=np.asarray(V))
+            for (theta_cmd, theta_dot), V in zip(steps, twists)
+        ]
         command = ControlCommand(
             time=sensed.time,
             fingers=commands,

@@ -7,6 +7,7 @@ chart is eq. (8)'s M_{o_i}⁻² (∂f/∂α_{o_i})ᵀ; then df/dt = Σ_i λ_i �
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 
@@ -27,7 +28,7 @@ def _alphas(alphas) -> list[np.ndarray]:
     if type(alphas) is _Checked:
         return alphas
     out = _Checked(np.asarray(a, dtype=float) for a in alphas)
-    if not out or any(a.shape != (2,) or not np.isfinite(a).all() for a in out):
+    if not out or any(a.shape != (2,) or not all(map(math.isfinite, a.tolist())) for a in out):
         raise ValueError("alphas must be a non-empty list of finite (u, v) pairs")
     return out
 

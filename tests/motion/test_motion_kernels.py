@@ -440,3 +440,44 @@ def test_object_target_kernel_is_tracking_twist_and_gravity_wrench():
         )
         close(twist, tracking_twist(g_po, g_d, V_d, gain, g_op))
         close(wrench, gravity_wrench(g_po[:3, :3], mass, com, gravity) + task)
+
+
+@pytest.mark.parametrize("rows", ["none", "all", "mixed"])
+def test_batched_joint_steps_are_the_per_finger_steps(rows):
+    k, n = 3, 4
+    lower = [RNG.uniform(-1, -0.005, n) for _ in range(k)]
+    upper = [RNG.uniform(0.005, 1, n) for _ in range(k)]
+    weights = [None, (1.0, 1.0, 1.0, 0.0, 0.0, 0.0), (1, 2, 3, 0.5, 0.1, 4)]
+    ik = DLSInverseKinematics(None, 1e-2, lower, upper, weights)
+    thetas = [RNG.uniform(-0.01, 0.01, n) for _ in range(k)]
+    twists = [RNG.normal(size=6) for _ in range(k)]
+    jacobians = [RNG.normal(size=(6, n)) for _ in range(k)]
+    Cs = {
+        "none": [None] * k,
+        "all": [RNG.normal(size=(3, 6)) for _ in range(k)],
+        "mixed": [None, RNG.normal(size=(3, 6)), None],
+    }[rows]
+    steps = ik.joint_steps(thetas, twists, jacobians, 0.01, Cs)
+    for i, ((theta_cmd, rates), C) in enumerate(zip(steps, Cs)):
+        if C is None:
+            ref = ik.joint_step(i, thetas[i], twists[i], jacobians[i], 0.01)
+        else:
+            ref = ik.prioritised_joint_step(i, thetas[i], twists[i], jacobians[i], 0.01, C)
+        close(theta_cmd, ref[0])
+        close(rates, ref[1])
+
+
+def test_generator_with_fingers_of_different_joint_counts():
+    obj, tips = Sphere(0.04), [Sphere(0.01), Sphere(0.01)]
+    etas = [ContactCoordinates(np.zeros(2), np.array([0.1, v]), 0.3) for v in (0.0, 2.5)]
+    jacobians = [RNG.normal(size=(6, 4)), RNG.normal(size=(6, 6))]
+    V_po = RNG.normal(size=6)
+    fast, reference = (
+        CoordinatedMotionGenerator(obj, tips, model="pcwf", compiled=c).fingertip_twists(
+            V_po, etas, jacobians
+        )
+        for c in (True, False)
+    )
+    for a, b in zip(fast.fingertip_twists, reference.fingertip_twists):
+        close(a, b, 1e-10)
+    assert fast.contact_rows[1] is None and fast.contact_rows[0].shape == (3, 6)
