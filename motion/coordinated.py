@@ -320,7 +320,7 @@ class CoordinatedMotionGenerator:
         contact rows in ``CoordinatedMotion.contact_rows``.  ValueError naming the finger
         where no joint velocities meet its contact constraints."""
         V_po = np.asarray(V_po, dtype=float)
-        if V_po.shape != (6,) or not np.all(np.isfinite(V_po)):
+        if V_po.shape != (6,) or not all(map(math.isfinite, V_po.tolist())):
             raise ValueError("V_po must be a finite 6-vector")
         k = len(self.fingertip_surfaces)
         if len(contacts) != k:

@@ -8,6 +8,7 @@ Generator).  Data types: motion.types; conventions: docs/conventions.md, docs/mo
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
@@ -229,7 +230,7 @@ class CoSAM2Pipeline:
                 f"the pipeline {len(self.fingertip_surfaces)}"
             )
         dt = float(dt)
-        if not np.isfinite(dt) or dt <= 0.0:
+        if not math.isfinite(dt) or dt <= 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
         g_op = inverse(sensed.g_po)  # sensed.g_po was checked by SensedState
         fingers = sensed.fingers

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import NamedTuple
 
 import numpy as np
 
@@ -41,35 +40,62 @@ def _unit(n, name: str = "normal") -> np.ndarray:
     return n / norm
 
 
-class LocalGeometry(NamedTuple):
+class LocalGeometry:
     """Everything the contact kinematics needs of a surface at one α, from one evaluation
-    of the chart's derivatives (see the module docstring for the formulas).  The arrays
-    are read-only: they are shared by every caller at that α."""
+    of the chart's derivatives (see the module docstring for the formulas): ``packed``,
+    the 22-vector (point, Gauss frame row by row, metric, curvature, torsion) that the
+    compiled kernels read (motion.kernels), and its parts as views, made on first use.
+    The arrays are read-only: they are shared by every caller at that α."""
 
-    point: np.ndarray  # c(α)
-    frame: np.ndarray  # Gauss frame R = [x y z]
-    metric: np.ndarray  # M (2×2)
-    curvature: np.ndarray  # K (2×2)
-    torsion: np.ndarray  # T (2,)
-    #: All five in one 22-vector (point, frame row by row, metric, curvature, torsion),
-    #: the others its views: the compiled kernels' input (motion.kernels).
-    packed: np.ndarray
+    __slots__ = ("_curvature", "_frame", "_metric", "_point", "_torsion", "packed")
+    _point: np.ndarray | None
+    _frame: np.ndarray | None
+    _metric: np.ndarray | None
+    _curvature: np.ndarray | None
+    _torsion: np.ndarray | None
+
+    def __init__(self, packed: np.ndarray):
+        packed.setflags(write=False)
+        self.packed = packed
+        self._point = self._frame = self._metric = self._curvature = self._torsion = None
+
+    @property
+    def point(self) -> np.ndarray:
+        """c(α)."""
+        if self._point is None:
+            self._point = self.packed[0:3]
+        return self._point
+
+    @property
+    def frame(self) -> np.ndarray:
+        """The Gauss frame R = [x y z]."""
+        if self._frame is None:
+            self._frame = self.packed[3:12].reshape(3, 3)
+        return self._frame
+
+    @property
+    def metric(self) -> np.ndarray:
+        """M (2×2)."""
+        if self._metric is None:
+            self._metric = self.packed[12:16].reshape(2, 2)
+        return self._metric
+
+    @property
+    def curvature(self) -> np.ndarray:
+        """K (2×2)."""
+        if self._curvature is None:
+            self._curvature = self.packed[16:20].reshape(2, 2)
+        return self._curvature
+
+    @property
+    def torsion(self) -> np.ndarray:
+        """T (2,)."""
+        if self._torsion is None:
+            self._torsion = self.packed[20:22]
+        return self._torsion
 
 
 _CACHE_SIZE = 32
-
-
-def packed_geometry(packed: np.ndarray) -> LocalGeometry:
-    """The read-only :class:`LocalGeometry` whose parts are views of ``packed`` (22,)."""
-    packed.setflags(write=False)
-    return LocalGeometry(
-        packed[0:3],
-        packed[3:12].reshape(3, 3),
-        packed[12:16].reshape(2, 2),
-        packed[16:20].reshape(2, 2),
-        packed[20:22],
-        packed,
-    )
 
 
 class Surface(ABC):
@@ -116,7 +142,7 @@ class Surface(ABC):
         cache = self.__dict__.setdefault("_local_cache", {})
         if len(cache) >= _CACHE_SIZE:
             cache.clear()
-        geo = cache[(float(alpha[0]), float(alpha[1]))] = packed_geometry(packed)
+        geo = cache[(float(alpha[0]), float(alpha[1]))] = LocalGeometry(packed)
         return geo
 
     def _local(self, alpha: np.ndarray) -> LocalGeometry:
@@ -145,7 +171,7 @@ class Surface(ABC):
         k01 = -(m * h1)
         # T = [y·c_uu, y·c_uv] / |c_u| M⁻¹.
         t0, t1 = (y0 * p0 + y1 * p1 + y2 * p2) / ncu, (y0 * q0 + y1 * q1 + y2 * q2) / ncu
-        return packed_geometry(
+        return LocalGeometry(
             np.array(
                 [
                     *c,
