@@ -93,15 +93,17 @@ class ContactDistanceQuality(QualityFunction):
         """f and ∇_i f = (M_iᵀM_i)⁻¹ (∂f/∂α_i)ᵀ = ∓2 M_i⁻¹ [x_i y_i]ᵀ (p_2 − p_1), since
         ∂c/∂α = [x y] M: from the local geometry at both contacts."""
         a1, a2 = self._pair(alphas)
-        g1, g2 = self.surface.local(a1), self.surface.local(a2)
-        d = g2.point - g1.point
+        # In floats from the packed geometry: point 0–2, frame rows 3–11, metric 12–15.
+        g1, g2 = self.surface.local(a1).packed.tolist(), self.surface.local(a2).packed.tolist()
+        d0, d1, d2 = g2[0] - g1[0], g2[1] - g1[1], g2[2] - g1[2]
         out = []
-        for geo, sign in ((g1, -2.0), (g2, 2.0)):
-            e0, e1 = (sign * (d @ geo.frame[:, :2])).tolist()
-            (m00, m01), (m10, m11) = geo.metric.tolist()  # M⁻¹ e by Cramer's rule
+        for g, sign in ((g1, -2.0), (g2, 2.0)):
+            e0 = sign * (d0 * g[3] + d1 * g[6] + d2 * g[9])  # sign · xᵀ d
+            e1 = sign * (d0 * g[4] + d1 * g[7] + d2 * g[10])  # sign · yᵀ d
+            m00, m01, m10, m11 = g[12:16]  # M⁻¹ e by Cramer's rule
             det = m00 * m11 - m01 * m10
             out.append(np.array([(m11 * e0 - m01 * e1) / det, (m00 * e1 - m10 * e0) / det]))
-        return float(d @ d), out
+        return d0 * d0 + d1 * d1 + d2 * d2, out
 
     @staticmethod
     def _pair(alphas):

@@ -68,7 +68,15 @@ def object_target(g_po, g_op, g_d, V_d, gain, mass, com, gravity, task_wrench, t
     g_e = g_op g_d (:func:`motion.object_motion.tracking_twist`) into ``twist``, and
     F^d = (−m R_poᵀ g, com × (−m R_poᵀ g)) + the task wrench
     (:func:`motion.object_motion.gravity_wrench`) into ``wrench``."""
-    g_e = g_op @ g_d
+    g_e = np.empty((4, 4))
+    for r in range(4):
+        for c in range(4):
+            g_e[r, c] = (
+                g_op[r, 0] * g_d[0, c]
+                + g_op[r, 1] * g_d[1, c]
+                + g_op[r, 2] * g_d[2, c]
+                + g_op[r, 3] * g_d[3, c]
+            )
     log_se3(g_e, twist)
     w = np.empty(3)
     for i in range(3):

@@ -139,8 +139,16 @@ def tactile_contacts(
     fingertip at the contacts into ``geo_o``, ``geo_f`` (k × 22).  Returns −1, or the
     first finger whose data the reference would reject (it then says why)."""
     d = np.empty((6, 3))
+    g = np.empty((3, 4))  # g_of = g_op g_pf (its first three rows)
     for i in range(points.shape[0]):
-        g = g_op @ g_pf[i]  # g_of
+        for r in range(3):
+            for c in range(4):
+                g[r, c] = (
+                    g_op[r, 0] * g_pf[i, 0, c]
+                    + g_op[r, 1] * g_pf[i, 1, c]
+                    + g_op[r, 2] * g_pf[i, 2, c]
+                    + g_op[r, 3] * g_pf[i, 3, c]
+                )
         p0, p1, p2 = points[i, 0], points[i, 1], points[i, 2]
         n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
         uo, vo, ok_o = locate(kind_o, params_o, p0, p1, p2, -n0, -n1, -n2)

@@ -26,7 +26,7 @@ from motion.coordinated import (
 from motion.kinematics import DLSInverseKinematics, limited_dls_rates, prioritised_dls_rates
 from motion.lstsq import RTOL, constrained_dls, min_norm, prioritised_lstsq
 from motion.object_motion import gravity_wrench, tracking_twist
-from motion.quality import GraspMapQuality, grasp_map
+from motion.quality import ContactDistanceQuality, GraspMapQuality, grasp_map
 from motion.rigid import exp_se3, inverse, twist_hat
 from motion.se3 import log_se3
 from motion.surfaces import Cylinder, Ellipsoid, Plane, Sphere
@@ -481,3 +481,14 @@ def test_generator_with_fingers_of_different_joint_counts():
     for a, b in zip(fast.fingertip_twists, reference.fingertip_twists):
         close(a, b, 1e-10)
     assert fast.contact_rows[1] is None and fast.contact_rows[0].shape == (3, 6)
+
+
+@pytest.mark.parametrize("surface", [Sphere(0.3), Ellipsoid(0.05, 0.04, 0.03)])
+def test_distance_quality_value_and_gradient_are_its_partials(surface):
+    quality = ContactDistanceQuality(surface)
+    for _ in range(5):
+        alphas = [np.array([RNG.uniform(-0.5, 0.5), RNG.uniform(-3, 3)]) for _ in range(2)]
+        f, grads = quality.value_and_gradient(alphas)
+        assert f == pytest.approx(quality.value(alphas), rel=TOL)
+        for a, b in zip(grads, quality.gradient(alphas)):
+            close(a, b)
