@@ -287,6 +287,12 @@ class TactileContacts:
                 for f, p, n, g in zip(self.fingertips, points, normals, g_pf)
             ]
         k = len(self.fingertips)
+        P, N = np.array(points, dtype=float), np.array(normals, dtype=float)
+        G, g_op = np.array(g_pf, dtype=float), np.asarray(g_op, dtype=float)
+        if P.shape != (k, 3) or N.shape != (k, 3) or G.shape != (k, 4, 4) or g_op.shape != (4, 4):
+            raise ValueError(
+                f"points and normals must be {k} 3-vectors, g_pf {k} and g_op one 4×4 pose"
+            )
         alphas, psis = np.empty((k, 4)), np.empty(k)
         geo_o, geo_f = np.empty((k, 22)), np.empty((k, 22))
         bad = tactile_contacts(
@@ -294,10 +300,10 @@ class TactileContacts:
             self._params_o,
             self._kinds_f,
             self._params_f,
-            np.array(points, dtype=float),
-            np.array(normals, dtype=float),
+            P,
+            N,
             g_op,
-            np.array(g_pf, dtype=float),
+            G,
             alphas,
             psis,
             geo_o,

@@ -338,8 +338,16 @@ class CoordinatedMotionGenerator:
             None if jacobians is None or jacobians[i] is None else np.asarray(jacobians[i], float)
             for i in range(k)
         ]
+        for i, J in enumerate(Js):
+            if J is not None and (J.ndim != 2 or J.shape[0] != 6):
+                raise ValueError(f"jacobians[{i}] must be a (6, n) array, got shape {J.shape}")
         modes = [self._mode(i, J, coordinated) for i, J in enumerate(Js)]
         rooms = [None if J is None else self._room(i) for i, J in enumerate(Js)]
+        for i, (J, room) in enumerate(zip(Js, rooms)):
+            if J is not None and room is not None and room[0].shape != (J.shape[1],):
+                raise ValueError(
+                    f"finger {i}: joint_positions has {room[0].size} joints, its jacobian {J.shape[1]}"
+                )
         max_steer = self.max_steer if coordinated else None
         few = [J is not None and J.shape[1] < 6 for J in Js]
         if self.compiled:
@@ -473,6 +481,11 @@ class CoordinatedMotionGenerator:
             return None
         lower, upper = self.joint_limits[finger]
         theta = np.asarray(self.joint_positions[finger], dtype=float)
+        if theta.shape != lower.shape or theta.shape != upper.shape:
+            raise ValueError(
+                f"finger {finger}: joint_positions has shape {theta.shape}, its joint_limits "
+                f"{lower.shape} and {upper.shape}"
+            )
         return theta - lower, upper - theta
 
     def _warn_once(self, key: tuple[str, int], message: str) -> None:

@@ -341,7 +341,10 @@ class DLSInverseKinematics:
 
     def _limits(self, finger: int, n: int) -> tuple[np.ndarray, np.ndarray]:
         if self.chains is not None:
-            return self.chains[finger].lower, self.chains[finger].upper
+            chain = self.chains[finger]
+            if chain.n != n:
+                raise ValueError(f"finger {finger}: its chain has {chain.n} joints, theta {n}")
+            return chain.lower, chain.upper
         lo = (
             np.full(n, -np.inf)
             if self.lower is None
@@ -352,6 +355,11 @@ class DLSInverseKinematics:
             if self.upper is None
             else np.asarray(self.upper[finger], dtype=float)
         )
+        if lo.shape != (n,) or hi.shape != (n,):
+            raise ValueError(
+                f"finger {finger}: its joint limits have shapes {lo.shape} and {hi.shape}, "
+                f"its joints {n}"
+            )
         return lo, hi
 
     def jacobian(self, finger: int, theta) -> np.ndarray:

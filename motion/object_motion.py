@@ -88,6 +88,10 @@ class ObjectMotionGenerator(ABC):
             self.start_pose = g_po.copy()
         g_d, V_d = self.reference(float(t) - self.t0)
         g_d, V_d = np.asarray(g_d, dtype=float), np.asarray(V_d, dtype=float)
+        if g_d.shape != (4, 4) or V_d.shape != (6,):
+            raise ValueError(
+                f"reference() must give a 4×4 pose and a 6-vector, got {g_d.shape}, {V_d.shape}"
+            )
         # tracking_twist and gravity_wrench + the task wrench, in one compiled call.
         twist, wrench = np.empty(6), np.empty(6)
         object_target(

@@ -165,7 +165,8 @@ class CoSAM2Pipeline:
         (``DLSInverseKinematics`` does), the contact rows the coordinator returns for
         fingers with fewer than 6 joints are realised first in their joint commands.
         Without it those fingers get plain ``joint_step``, and the compliance correction
-        and the damping may break their contact constraints.
+        and the damping may break their contact constraints.  Where it implements
+        BatchInverseKinematics (``DLSInverseKinematics`` does), all fingers step in one call.
     profile : when True (or later ``pipeline.profile = True``), every ``step`` times its
         modules and returns them as ``ControlCommand.timings`` (``StepTimings``); off, a
         step reads no clock and ``timings`` is None.

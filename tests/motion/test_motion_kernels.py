@@ -25,7 +25,7 @@ from motion.coordinated import (
 )
 from motion.kinematics import DLSInverseKinematics, limited_dls_rates, prioritised_dls_rates
 from motion.lstsq import RTOL, constrained_dls, min_norm, prioritised_lstsq
-from motion.object_motion import gravity_wrench, tracking_twist
+from motion.object_motion import StraightLineMotion, gravity_wrench, tracking_twist
 from motion.quality import ContactDistanceQuality, GraspMapQuality, grasp_map
 from motion.rigid import exp_se3, inverse, twist_hat
 from motion.se3 import log_se3
@@ -492,3 +492,32 @@ def test_distance_quality_value_and_gradient_are_its_partials(surface):
         assert f == pytest.approx(quality.value(alphas), rel=TOL)
         for a, b in zip(grads, quality.gradient(alphas)):
             close(a, b)
+
+
+def test_kernel_inputs_of_the_wrong_shape_are_value_errors():
+    """The kernels read without bounds checks: every caller checks the shapes first."""
+    ik = DLSInverseKinematics(None, 1e-3, [-np.ones(3)], [np.ones(3)])
+    with pytest.raises(ValueError, match="joint limits"):
+        ik.joint_step(0, np.zeros(4), np.zeros(6), np.zeros((6, 4)), 0.01)
+    with pytest.raises(ValueError, match="joint limits"):
+        ik.joint_steps([np.zeros(4)], [np.zeros(6)], [np.zeros((6, 4))], 0.01)
+    obj, tips = Sphere(0.04), [Sphere(0.01)]
+    eta = [ContactCoordinates(np.zeros(2), np.array([0.1, 0.0]), 0.0)]
+    gen = CoordinatedMotionGenerator(obj, tips, law="individual", resolution="joint", model="pcwf")
+    with pytest.raises(ValueError, match=r"jacobians\[0\]"):
+        gen.fingertip_twists(np.zeros(6), eta, [np.zeros((3, 4))])
+    gen = CoordinatedMotionGenerator(
+        obj, tips, model="pcwf", max_steer=1.0, joint_limits=[(-np.ones(4), np.ones(4))]
+    )
+    gen.joint_positions = [np.zeros(3)]
+    with pytest.raises(ValueError, match="joint_positions"):
+        gen.fingertip_twists(np.zeros(6), eta, [np.zeros((6, 4))])
+    with pytest.raises(ValueError, match="3-vectors"):
+        TactileContacts(obj, tips)([np.zeros(2)], [np.zeros(3)], np.eye(4), [np.eye(4)])
+
+    class Bad(StraightLineMotion):
+        def reference(self, t):
+            return np.eye(4), np.zeros(3)
+
+    with pytest.raises(ValueError, match="reference"):
+        Bad((0.0, 0.0, 0.1), 1.0, start_pose=np.eye(4)).target(0.0, np.eye(4))
