@@ -334,22 +334,29 @@ class CoordinatedMotionGenerator:
             step_grads = self.step[:, None] * np.array(grads)  # λ_i ℓ² ∇_i f
         else:
             quality, step_grads = self.quality.value(alphas), np.zeros((k, 2))
-        Js = [
-            None if jacobians is None or jacobians[i] is None else np.asarray(jacobians[i], float)
-            for i in range(k)
-        ]
-        for i, J in enumerate(Js):
-            if J is not None and (J.ndim != 2 or J.shape[0] != 6):
-                raise ValueError(f"jacobians[{i}] must be a (6, n) array, got shape {J.shape}")
-        modes = [self._mode(i, J, coordinated) for i, J in enumerate(Js)]
-        rooms = [None if J is None else self._room(i) for i, J in enumerate(Js)]
-        for i, (J, room) in enumerate(zip(Js, rooms)):
-            if J is not None and room is not None and room[0].shape != (J.shape[1],):
-                raise ValueError(
-                    f"finger {i}: joint_positions has {room[0].size} joints, its jacobian {J.shape[1]}"
-                )
+        # Per finger its Jacobian, law, joint room and whether it has fewer than 6 joints.
+        Js: list[np.ndarray | None] = []
+        modes, rooms, few = [], [], []
+        for i in range(k):
+            J = (
+                None
+                if jacobians is None or jacobians[i] is None
+                else np.asarray(jacobians[i], float)
+            )
+            room = None
+            if J is not None:
+                if J.ndim != 2 or J.shape[0] != 6:
+                    raise ValueError(f"jacobians[{i}] must be a (6, n) array, got shape {J.shape}")
+                room = self._room(i)
+                if room is not None and room[0].shape != (J.shape[1],):
+                    raise ValueError(
+                        f"finger {i}: joint_positions has {room[0].size} joints, its jacobian {J.shape[1]}"
+                    )
+            Js.append(J)
+            modes.append(self._mode(i, J, coordinated))
+            rooms.append(room)
+            few.append(J is not None and J.shape[1] < 6)
         max_steer = self.max_steer if coordinated else None
-        few = [J is not None and J.shape[1] < 6 for J in Js]
         if self.compiled:
             fingers = self._compiled_fingers(
                 V_po, contacts, Js, modes, step_grads, max_steer, rooms
@@ -443,6 +450,7 @@ class CoordinatedMotionGenerator:
             V_pf, rates = np.empty((size, 6)), np.empty((size, 2))
             Cs = np.empty((size, m if few else 0, 6))
             steered, met = np.empty(size, np.int64), np.empty(size, np.bool_)
+            none = np.empty((size, 0))  # no joint room: no limit damper
             bad = kernels.fingers_motion(
                 np.array([self.object_surface.local(contacts[i].alpha_o).packed for i in group]),
                 np.array(
@@ -455,8 +463,8 @@ class CoordinatedMotionGenerator:
                 modes[first],
                 np.ascontiguousarray(step_grads[first : first + size]),
                 -1.0 if max_steer is None else max_steer,
-                np.empty((size, 0)) if no_room else np.array([rooms[i][0] for i in group]),
-                np.empty((size, 0)) if no_room else np.array([rooms[i][1] for i in group]),
+                none if no_room else np.array([rooms[i][0] for i in group]),
+                none if no_room else np.array([rooms[i][1] for i in group]),
                 LIMIT_MARGIN,
                 LIMIT_HORIZON,
                 RTOL,

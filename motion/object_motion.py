@@ -10,6 +10,7 @@ the one the fingers must apply: gravity compensation plus a task wrench.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from bisect import bisect_right
 from collections.abc import Sequence
 from itertools import pairwise
 
@@ -129,9 +130,23 @@ class StraightLineMotion(ObjectMotionGenerator):
             "target() sets the start pose before the first reference"
         )
         g = self.start_pose.copy()
-        g[:3, 3] += s * self.displacement
+        d0, d1, d2 = self.displacement.tolist()
+        g[0, 3] += s * d0
+        g[1, 3] += s * d1
+        g[2, 3] += s * d2
         ds = ds / self.duration if 0.0 <= t <= self.duration else 0.0
-        return g, np.concatenate([g[:3, :3].T @ self.displacement * ds, np.zeros(3)])
+        (r00, r01, r02, _), (r10, r11, r12, _), (r20, r21, r22, _), _ = g.tolist()
+        # Body velocity: Rᵀ d ds (the orientation is fixed).
+        return g, np.array(
+            [
+                (r00 * d0 + r10 * d1 + r20 * d2) * ds,
+                (r01 * d0 + r11 * d1 + r21 * d2) * ds,
+                (r02 * d0 + r12 * d1 + r22 * d2) * ds,
+                0.0,
+                0.0,
+                0.0,
+            ]
+        )
 
 
 class ScrewMotion(ObjectMotionGenerator):
@@ -160,13 +175,15 @@ class WaypointMotion(ObjectMotionGenerator):
         poses = [check_pose(g, f"poses[{k}]") for k, g in enumerate(poses)]
         super().__init__(start_pose=poses[0], **kwargs)
         self.times, self.poses = t_k, poses
+        self._times = t_k.tolist()  # for bisect, in floats
         self.twists = [log_se3(inverse(a) @ b) for a, b in pairwise(poses)]
 
     def reference(self, t):
-        if t >= self.times[-1]:
+        times = self._times
+        if t >= times[-1]:
             return self.poses[-1].copy(), np.zeros(6)
-        k = max(int(np.searchsorted(self.times, t, side="right")) - 1, 0)
-        T = self.times[k + 1] - self.times[k]
-        s, ds = quintic((t - self.times[k]) / T)
-        ds = ds / T if t >= self.times[0] else 0.0
+        k = max(bisect_right(times, t) - 1, 0)
+        T = times[k + 1] - times[k]
+        s, ds = quintic((t - times[k]) / T)
+        ds = ds / T if t >= times[0] else 0.0
         return self.poses[k] @ se3.exp_se3(s * self.twists[k]), ds * self.twists[k]

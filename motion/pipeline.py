@@ -17,6 +17,7 @@ import numpy as np
 
 from motion.contact_kinematics import TactileContacts, contact_from_tactile
 from motion.rigid import inverse
+from motion.se3_kernels import pose_inverse
 from motion.surfaces import Surface
 from motion.types import (
     ContactCoordinates,
@@ -233,7 +234,8 @@ class CoSAM2Pipeline:
         dt = float(dt)
         if not math.isfinite(dt) or dt <= 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
-        g_op = inverse(sensed.g_po)  # sensed.g_po was checked by SensedState
+        g_op = np.empty((4, 4))
+        pose_inverse(sensed.g_po, g_op)  # sensed.g_po was checked by SensedState
         fingers = sensed.fingers
         if all(f.eta is None for f in fingers):
             contacts = self.tactile(

@@ -95,3 +95,14 @@ def object_target(g_po, g_op, g_d, V_d, gain, mass, com, gravity, task_wrench, t
     for i in range(3):
         wrench[i] = f[i] + task_wrench[i]
         wrench[3 + i] = moment[i] + task_wrench[3 + i]
+
+
+@njit(cache=True)
+def pose_inverse(g, out):
+    """g⁻¹ = (Rᵀ, −Rᵀp) into ``out`` (4×4; :func:`motion.rigid.inverse`, MLS eq. 2.23)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = g[j, i]
+        out[i, 3] = -(g[0, i] * g[0, 3] + g[1, i] * g[1, 3] + g[2, i] * g[2, 3])
+        out[3, i] = 0.0
+    out[3, 3] = 1.0

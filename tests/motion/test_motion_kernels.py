@@ -521,3 +521,11 @@ def test_kernel_inputs_of_the_wrong_shape_are_value_errors():
 
     with pytest.raises(ValueError, match="reference"):
         Bad((0.0, 0.0, 0.1), 1.0, start_pose=np.eye(4)).target(0.0, np.eye(4))
+
+
+def test_pose_inverse_kernel_is_the_reference():
+    for _ in range(5):
+        g, out = exp_se3(RNG.normal(size=6)), np.empty((4, 4))
+        se3_kernels.pose_inverse(g, out)
+        close(out, inverse(g))
+        close(out @ g, np.eye(4))
