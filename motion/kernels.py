@@ -103,6 +103,64 @@ def _norm(x):
     return math.sqrt(s)
 
 
+@njit(cache=True)
+def lu(A):
+    """(LU, pivots, det A): Gaussian elimination with partial pivoting of a small square A
+    (LAPACK's getrf, as ``np.linalg.det`` and ``np.linalg.solve`` use it, without their
+    per-call copies)."""
+    n = A.shape[0]
+    LU = A.copy()
+    piv = np.empty(n, np.int64)
+    det = 1.0
+    for j in range(n):
+        p = j
+        for i in range(j + 1, n):
+            if abs(LU[i, j]) > abs(LU[p, j]):
+                p = i
+        piv[j] = p
+        if p != j:
+            det = -det
+            for c in range(n):
+                LU[j, c], LU[p, c] = LU[p, c], LU[j, c]
+        pivot = LU[j, j]
+        det *= pivot
+        if pivot != 0.0:
+            for i in range(j + 1, n):
+                f = LU[i, j] / pivot
+                LU[i, j] = f
+                for c in range(j + 1, n):
+                    LU[i, c] -= f * LU[j, c]
+    return LU, piv, det
+
+
+@njit(cache=True)
+def lu_solve(LU, piv, b):
+    """A⁻¹ b from :func:`lu`'s factors; LinAlgError where A is singular (as ``np.linalg.solve``)."""
+    n = LU.shape[0]
+    x = b.copy()
+    for j in range(n):
+        p = piv[j]
+        if p != j:
+            x[j], x[p] = x[p], x[j]
+    for i in range(n):
+        for c in range(i):
+            x[i] -= LU[i, c] * x[c]
+    for i in range(n - 1, -1, -1):
+        if LU[i, i] == 0.0:
+            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+        for c in range(i + 1, n):
+            x[i] -= LU[i, c] * x[c]
+        x[i] /= LU[i, i]
+    return x
+
+
+@njit(cache=True)
+def solve(A, b):
+    """A⁻¹ b for a small square A (``np.linalg.solve``)."""
+    LU, piv, _ = lu(A)
+    return lu_solve(LU, piv, b)
+
+
 # --- least squares (motion.lstsq) -------------------------------------------------------
 @njit(cache=True)
 def lexicographic_lstsq(A, b, starts, rtol, x, ranks):
@@ -160,15 +218,17 @@ def min_norm(A, b):
     full row rank, else by the SVD with numpy's pinv cut-off (1e-15 σ_max)."""
     m, n = A.shape
     if m == n:
-        if abs(np.linalg.det(A)) > 1e-12 * (_frobenius(A) ** 2) ** (0.5 * n):
-            return np.linalg.solve(A, b)
+        LU, piv, det = lu(A)
+        if abs(det) > 1e-12 * (_frobenius(A) ** 2) ** (0.5 * n):
+            return lu_solve(LU, piv, b)
     elif m < n:
         G = _mm(A, np.ascontiguousarray(A.T))
         trace = 0.0
         for i in range(m):
             trace += G[i, i]
-        if np.linalg.det(G) > 1e-4 * trace**m:
-            return _mtv(A, np.linalg.solve(G, b))
+        LU, piv, det = lu(G)
+        if det > 1e-4 * trace**m:
+            return _mtv(A, lu_solve(LU, piv, b))
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
     cutoff = 1e-15 * s.max()
     y = _mtv(U, b)
@@ -184,14 +244,15 @@ def constrained_dls(A, b, J, V, damping, rtol):
     full row rank, else the prioritised least squares)."""
     m, n = A.shape
     if m == n:
-        if abs(np.linalg.det(A)) > rtol * (_frobenius(A) ** 2) ** (0.5 * n):
-            return np.linalg.solve(A, b)
+        LU, piv, det = lu(A)
+        if abs(det) > rtol * (_frobenius(A) ** 2) ** (0.5 * n):
+            return lu_solve(LU, piv, b)
     elif m < n and damping > 0.0:
         G = _mm(A, np.ascontiguousarray(A.T))
         trace = 0.0
         for i in range(m):
             trace += G[i, i]
-        if np.linalg.det(G) > 1e-8 * 1e-8 * trace**m:
+        if lu(G)[2] > 1e-8 * 1e-8 * trace**m:
             K = np.zeros((n + m, n + m))
             K[:n, :n] = _mtm(J, J)
             for i in range(n):
@@ -202,7 +263,7 @@ def constrained_dls(A, b, J, V, damping, rtol):
             rhs = np.empty(n + m)
             rhs[:n] = _mtv(J, V)
             rhs[n:] = b
-            return np.linalg.solve(K, rhs)[:n].copy()
+            return solve(K, rhs)[:n].copy()
     rows = J.shape[0]
     S = np.zeros((m + rows + n, n))
     c = np.zeros((m + rows + n, 1))
@@ -228,11 +289,11 @@ def dls_rates(J, V, damping):
         A = _mtm(J, J)
         for i in range(n):
             A[i, i] += d2
-        return np.linalg.solve(A, _mtv(J, V))
+        return solve(A, _mtv(J, V))
     A = _mm(J, np.ascontiguousarray(J.T))
     for i in range(m):
         A[i, i] += d2
-    return _mtv(J, np.linalg.solve(A, V))
+    return _mtv(J, solve(A, V))
 
 
 @njit(cache=True)
@@ -609,7 +670,7 @@ def finger_motion(
     else:
         rhs = _mtv(B, a)
         if mode == CONTACT:
-            V_pf[:] = np.linalg.solve(Ad, _mv(B, rhs))
+            V_pf[:] = solve(Ad, _mv(B, rhs))
         elif mode == FINGERTIP:
             V_pf[:] = min_norm(_mtm(B, Ad), rhs)
         else:

@@ -62,6 +62,20 @@ def lexicographic(tasks, n):
     return x
 
 
+# --- small LU ------------------------------------------------------------------------------
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 9])
+def test_lu_is_numpys_determinant_and_solve(n):
+    for _ in range(5):
+        A, b = RNG.normal(size=(n, n)), RNG.normal(size=n)
+        LU, piv, det = kernels.lu(A)
+        assert det == pytest.approx(np.linalg.det(A), rel=1e-12)
+        close(kernels.lu_solve(LU, piv, b), np.linalg.solve(A, b), 1e-12 * np.linalg.cond(A))
+    singular = np.ones((3, 3))
+    assert kernels.lu(singular)[2] == 0.0
+    with pytest.raises(np.linalg.LinAlgError):
+        kernels.solve(singular, np.ones(3))
+
+
 # --- least squares ------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "shapes",
