@@ -401,21 +401,23 @@ class DLSInverseKinematics:
         (:func:`motion.kernels.joint_steps`) where the fingers have as many joints and rows."""
         k = len(thetas)
         rows = [None] * k if rows is None else list(rows)
-        thetas = [np.asarray(t, dtype=float) for t in thetas]
-        Cs = [None if C is None else np.asarray(C, dtype=float) for C in rows]
-        if (
-            len({t.shape for t in thetas}) != 1
-            or len({None if C is None else C.shape for C in Cs}) != 1
-            or Cs[0] is not None
-            and (Cs[0].ndim != 2 or Cs[0].shape[1] != 6)
-        ):
+        given = sum(C is not None for C in rows)
+        T: np.ndarray | None = None
+        C: np.ndarray | None = None
+        if given in (0, k):  # else some fingers have rows and others not: one call each
+            try:  # ragged joint counts or rows: one call per finger
+                T = np.array(thetas, dtype=float)
+                C = np.empty((k, 0, 6)) if given == 0 else np.array(rows, dtype=float)
+            except ValueError:
+                T = C = None
+        if T is None or C is None or T.ndim != 2 or C.ndim != 3 or C.shape[2] != 6:
             return [
                 self.joint_step(i, t, V, J, dt)
-                if C is None
-                else self.prioritised_joint_step(i, t, V, J, dt, C)
-                for i, (t, V, J, C) in enumerate(zip(thetas, twists, jacobians, Cs))
+                if R is None
+                else self.prioritised_joint_step(i, t, V, J, dt, R)
+                for i, (t, V, J, R) in enumerate(zip(thetas, twists, jacobians, rows))
             ]
-        n = thetas[0].size
+        n = T.shape[1]
         J, V = np.array(jacobians, dtype=float), np.array(twists, dtype=float)
         if J.shape != (k, 6, n) or V.shape != (k, 6):
             raise ValueError(
@@ -430,8 +432,8 @@ class DLSInverseKinematics:
             keeps,
             counts,
             scales,
-            np.empty((k, 0, 6)) if Cs[0] is None else np.array(Cs),
-            np.array(thetas),
+            C,
+            T,
             lower,
             upper,
             float(dt),

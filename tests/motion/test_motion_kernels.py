@@ -142,18 +142,18 @@ def test_joint_steps_are_the_references_with_limits_active(n, weights):
         lo, hi = theta - RNG.uniform(0.0, 0.02, n), theta + RNG.uniform(0.0, 0.02, n)
         lo[::2], hi[::2] = -np.inf, np.inf
         dt = 0.01
-        # The same algorithm in other rounding: a redundant finger's clamped sub-problems
-        # can be square and nearly singular, where only the damping bounds the
-        # conditioning (up to ‖J‖²/damping² ≈ 1e5), so 1e-9 there.
-        tol = TOL if n <= 6 else 1e-9
-        theta_cmd, rates = joint_step(J, V, theta, lo, hi, dt, 1e-2, weights=weights)
-        ref = limited_dls_rates(J, V, theta, lo, hi, dt, 1e-2, weights)
-        close(rates, ref, tol)
+        # The same algorithm in other rounding agrees to eps times the conditioning of
+        # the damped systems, which only the damping bounds where the clamped or
+        # weighted rows lose rank (‖J‖²/damping² ≲ 4e3 here): 1e-12.
+        damping = 0.1
+        theta_cmd, rates = joint_step(J, V, theta, lo, hi, dt, damping, weights=weights)
+        ref = limited_dls_rates(J, V, theta, lo, hi, dt, damping, weights)
+        close(rates, ref)
         close(theta_cmd, np.clip(theta + ref * dt, lo, hi))
         C = RNG.normal(size=(min(3, n - 1), 6))
-        theta_cmd, rates = joint_step(J, V, theta, lo, hi, dt, 1e-2, C, weights)
-        ref = prioritised_dls_rates(C, J, V, theta, lo, hi, dt, 1e-2, weights)
-        close(rates, ref, tol)
+        theta_cmd, rates = joint_step(J, V, theta, lo, hi, dt, damping, C, weights)
+        ref = prioritised_dls_rates(C, J, V, theta, lo, hi, dt, damping, weights)
+        close(rates, ref)
         assert np.all(theta_cmd >= lo) and np.all(theta_cmd <= hi)
 
 
@@ -193,6 +193,15 @@ def random_contact(obj, fin):
     return obj.local(alpha_o), fin.local(alpha_f), float(RNG.uniform(-math.pi, math.pi))
 
 
+def jacobian(n):
+    """A random 6 × n body Jacobian with singular values in [0.5, 2]: conditioned like a
+    finger away from its singular configurations, so that two roundings of the same
+    algorithm agree to 1e-12."""
+    U = np.linalg.qr(RNG.normal(size=(6, 6)))[0][:, :n]
+    V = np.linalg.qr(RNG.normal(size=(n, n)))[0]
+    return U @ np.diag(RNG.uniform(0.5, 2.0, n)) @ V
+
+
 @pytest.mark.parametrize("obj, fin", SURFACES)
 @pytest.mark.parametrize("model", ["pcwf", "sf"])
 def test_finger_motion_kernel_is_the_reference_in_every_mode(obj, fin, model):
@@ -203,7 +212,7 @@ def test_finger_motion_kernel_is_the_reference_in_every_mode(obj, fin, model):
         V_po = RNG.normal(size=6)
         step_grad = RNG.normal(size=2)
         for n in (4, 5, 6):
-            J = RNG.normal(size=(6, n))
+            J = jacobian(n)
             room = (RNG.uniform(0, 0.2, n), RNG.uniform(0, 0.2, n))
             for mode in modes:
                 for max_steer, limits in ((None, None), (0.5, None), (0.5, room)):
@@ -232,8 +241,9 @@ def test_finger_motion_kernel_is_the_reference_in_every_mode(obj, fin, model):
                         C,
                     )
                     assert status == kernels.OK
-                    close(V_pf, ref[0], 1e-10)
-                    close(rate, ref[1], 1e-10)
+                    # 1e-11: the curvatures (up to 1/(1 cm)) and metrics scale the solves
+                    close(V_pf, ref[0], 1e-11)
+                    close(rate, ref[1], 1e-11)
                     if mode != kernels.CLOSED_FORM:
                         close(C, ref[2])
                     assert (steer, met) == (ref[3], ref[4])
