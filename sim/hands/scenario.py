@@ -66,16 +66,23 @@ class FeedforwardPipeline(CoSAM2Pipeline):
         command = super().step(sensed, dt)
         motion = command.motion
         rows = motion.contact_rows or [None] * len(sensed.fingers)
-        rates = []
-        for i, (f, V, C) in enumerate(zip(sensed.fingers, motion.fingertip_twists, rows)):
-            J = f.jacobian if f.jacobian is not None else self.ik.jacobian(i, f.theta)
-            step = (
+        jacobians = [
+            f.jacobian if f.jacobian is not None else self.ik.jacobian(i, f.theta)
+            for i, f in enumerate(sensed.fingers)
+        ]
+        if self.batch_ik is not None:  # every finger in one call
+            thetas = [f.theta for f in sensed.fingers]
+            steps = self.batch_ik.joint_steps(thetas, motion.fingertip_twists, jacobians, dt, rows)
+        else:
+            steps = [
                 self.ik.joint_step(i, f.theta, V, J, dt)
                 if C is None or self.prioritised_ik is None
                 else self.prioritised_ik.prioritised_joint_step(i, f.theta, V, J, dt, C)
-            )
-            rates.append(step[1])
-        self.motion_rates = rates
+                for i, (f, V, J, C) in enumerate(
+                    zip(sensed.fingers, motion.fingertip_twists, jacobians, rows)
+                )
+            ]
+        self.motion_rates = [rates for _, rates in steps]
         return command
 
     def feedforward(self, finger: int) -> np.ndarray | None:
