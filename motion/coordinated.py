@@ -41,6 +41,7 @@ from motion.contact_kinematics import (
 from motion.kernels import CLOSED_FORM, CONTACT, FINGERTIP, JOINT, JOINT_SPACE
 from motion.lstsq import RTOL, min_norm, prioritised_lstsq
 from motion.quality import (
+    CheckedAlphas,
     ContactDistanceQuality,
     GraspMapQuality,
     QualityFunction,
@@ -328,7 +329,7 @@ class CoordinatedMotionGenerator:
         if jacobians is not None and len(jacobians) != k:
             raise ValueError(f"jacobians has {len(jacobians)} entries, expected {k}")
         coordinated = self.law == "coordinated"
-        alphas = [c.alpha_o for c in contacts]
+        alphas = CheckedAlphas(c.alpha_o for c in contacts)  # checked by ContactCoordinates
         if coordinated:
             quality, grads = self.quality.value_and_gradient(alphas)
             step_grads = self.step[:, None] * np.array(grads)  # λ_i ℓ² ∇_i f

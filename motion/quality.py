@@ -25,16 +25,18 @@ _FLIP = np.array([1.0, -1.0, -1.0])
 
 
 def _alphas(alphas) -> list[np.ndarray]:
-    if type(alphas) is _Checked:
+    if type(alphas) is CheckedAlphas:
         return alphas
-    out = _Checked(np.asarray(a, dtype=float) for a in alphas)
+    out = CheckedAlphas(np.asarray(a, dtype=float) for a in alphas)
     if not out or any(a.shape != (2,) or not all(map(math.isfinite, a.tolist())) for a in out):
         raise ValueError("alphas must be a non-empty list of finite (u, v) pairs")
     return out
 
 
-class _Checked(list):
-    """A list of α already checked by _alphas (internal: avoids re-checking per call)."""
+class CheckedAlphas(list):
+    """A list of contact coordinates α_{o_i} known to be finite float arrays of shape (2,)
+    (e.g. the ``alpha_o`` of ContactCoordinates, checked on construction): a quality
+    function takes it without checking it again."""
 
 
 class QualityFunction(ABC):
