@@ -30,7 +30,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from motion import mat2
+from motion import kernels, mat2
 from motion.contact_kinematics import (
     R_psi3,
     montana_rates,
@@ -38,15 +38,17 @@ from motion.contact_kinematics import (
     rolling_rate_rows,
     wrench_basis,
 )
-from motion.lstsq import min_norm, prioritised_lstsq
+from motion.kernels import CLOSED_FORM, CONTACT, FINGERTIP, JOINT, JOINT_SPACE
+from motion.lstsq import RTOL, min_norm, prioritised_lstsq
 from motion.quality import (
+    CheckedAlphas,
     ContactDistanceQuality,
     GraspMapQuality,
     QualityFunction,
     characteristic_length,
 )
 from motion.se3 import adjoint_apply_rp, adjoint_inverse_apply_rp, adjoint_inverse_rp
-from motion.surfaces import Surface
+from motion.surfaces import LocalGeometry, Surface
 from motion.types import ContactCoordinates, CoordinatedMotion
 
 LAWS = ("coordinated", "individual")
@@ -142,6 +144,62 @@ def individual_fingertip_twist(B, Ad_lo_f, a, resolution: str, jacobian=None) ->
     return J @ min_norm(B.T @ (Ad_lo_f @ J), rhs)
 
 
+#: The law each individual-law resolution solves (:func:`finger_motion`'s modes).
+INDIVIDUAL_MODES = {"contact": CONTACT, "fingertip": FINGERTIP, "joint": JOINT}
+_RESOLUTION = {mode: name for name, mode in INDIVIDUAL_MODES.items()}
+_EYE6 = np.eye(6)
+_EYE6.setflags(write=False)
+
+
+def finger_motion(
+    geo_o: LocalGeometry,
+    geo_f: LocalGeometry,
+    psi: float,
+    V_po: np.ndarray,
+    J: np.ndarray,
+    B: np.ndarray,
+    mode: int,
+    step_grad: np.ndarray,
+    max_steer: float | None = None,
+    room: tuple[np.ndarray, np.ndarray] | None = None,
+    contact_rows: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, int, bool]:
+    """One finger of the Coordinated Motion Generator (the module docstring's laws), at the
+    local geometries of object and fingertip at the contact: V_pf (F_i), α̇_o, the contact
+    rows Bᵀ Ad_{g_{l_o f}} where ``contact_rows``, the directions steered and whether the
+    contact constraints hold.  ``mode``: ``CLOSED_FORM`` (eqs. 5–7 on a finger that
+    realises any twist, α̇_o = ``step_grad`` = λ_i ℓ² ∇_i f), ``JOINT_SPACE``
+    (:func:`joint_space_law` over the body Jacobian J, target M_o ``step_grad``) or an
+    individual law's resolution (:data:`INDIVIDUAL_MODES`, eq. 4).  The reference of the
+    compiled :func:`motion.kernels.finger_motion`."""
+    a = adjoint_inverse_apply_rp(geo_o.frame, geo_o.point, V_po)  # Ad_{g_{l_o o}} V_po
+    R_f_lo, p_f = geo_f.frame @ R_psi3(psi), geo_f.point  # g_{f l_o}
+    if mode == CLOSED_FORM:
+        local = a.copy()  # Ṽ = a − T_i α̇_o (eq. 5)
+        local[3:5] -= mat2.apply(rolling_block(geo_o, geo_f, psi), step_grad[0], step_grad[1])
+        return adjoint_apply_rp(R_f_lo, p_f, local), step_grad, None, 2, True
+    Ad_lo_f = adjoint_inverse_rp(R_f_lo, p_f)
+    steer, met = 0, True
+    if mode == JOINT_SPACE:
+        theta_dot, steer, met = joint_space_law(
+            Ad_lo_f @ J,
+            a,
+            B,
+            rolling_rate_rows(geo_o, geo_f, psi),
+            geo_o.metric @ step_grad,
+            max_steer,
+            room,
+        )
+        V_pf = J @ theta_dot
+    else:
+        V_pf = individual_fingertip_twist(B, Ad_lo_f, a, _RESOLUTION[mode], J)
+    # The contact's resulting motion, from Montana's equations (eq. 10's α̇_o), under
+    # V_{l_o l_f} = Ad_{g_{l_f l_o}}(Ṽ − a) in L_f (= contact_velocity(…, V_po, V_pf)).
+    V_lolf = _lf_from_lo((Ad_lo_f @ V_pf - a).tolist(), psi)
+    rate = np.array(montana_rates(geo_o, geo_f, psi, V_lolf)[1])
+    return V_pf, rate, B.T @ Ad_lo_f if contact_rows else None, steer, met
+
+
 def _lf_from_lo(d, psi: float) -> list[float]:
     """A twist (v, ω) in L_o written in L_f: both parts rotated by R_ψ³ (g_{l_f l_o} = (R_ψ³, 0))."""
     c, s = math.cos(psi), math.sin(psi)
@@ -174,6 +232,8 @@ class CoordinatedMotionGenerator:
     joint_limits : per finger (lower, upper) joint range limits (rad), or None; with
         ``max_steer``, the steering also stops short of them (:func:`limit_scale`) at the
         joint positions last given in :attr:`joint_positions`.
+    compiled : each finger by the compiled kernel (default) or by the reference formulas
+        of :func:`finger_motion` (the same results to rounding).
 
     Notes
     -----
@@ -194,6 +254,7 @@ class CoordinatedMotionGenerator:
         length: float = 1.0,
         max_steer: float | None = None,
         joint_limits: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
+        compiled: bool = True,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -243,6 +304,9 @@ class CoordinatedMotionGenerator:
         self.law = law
         self.model = model
         self.resolution = resolution
+        #: Each finger by the compiled kernel (motion.kernels.finger_motion), else by the
+        #: reference formulas (:func:`finger_motion`): the same law.
+        self.compiled = bool(compiled)
         #: (what, finger) already reported by a RuntimeWarning (each is given once).
         self.warned: set[tuple[str, int]] = set()
 
@@ -257,94 +321,91 @@ class CoordinatedMotionGenerator:
         contact rows in ``CoordinatedMotion.contact_rows``.  ValueError naming the finger
         where no joint velocities meet its contact constraints."""
         V_po = np.asarray(V_po, dtype=float)
-        if V_po.shape != (6,) or not np.all(np.isfinite(V_po)):
+        if V_po.shape != (6,) or not all(map(math.isfinite, V_po.tolist())):
             raise ValueError("V_po must be a finite 6-vector")
         k = len(self.fingertip_surfaces)
         if len(contacts) != k:
             raise ValueError(f"contacts has {len(contacts)} entries, expected {k}")
         if jacobians is not None and len(jacobians) != k:
             raise ValueError(f"jacobians has {len(jacobians)} entries, expected {k}")
-        obj = self.object_surface
         coordinated = self.law == "coordinated"
-        alphas = [c.alpha_o for c in contacts]
-        grads: list[np.ndarray] = []
+        alphas = CheckedAlphas(c.alpha_o for c in contacts)  # checked by ContactCoordinates
         if coordinated:
             quality, grads = self.quality.value_and_gradient(alphas)
+            step_grads = self.step[:, None] * np.array(grads)  # λ_i ℓ² ∇_i f
         else:
-            quality = self.quality.value(alphas)
-        twists, rates, freedom = [], [], []
-        rows: list[np.ndarray | None] = []
-        for i, (fin, eta) in enumerate(zip(self.fingertip_surfaces, contacts)):
-            geo_o, geo_f = obj.local(eta.alpha_o), fin.local(eta.alpha_f)
-            a = adjoint_inverse_apply_rp(geo_o.frame, geo_o.point, V_po)  # Ad_{g_{l_o o}} V_po
-            R_f_lo, p_f = geo_f.frame @ R_psi3(eta.psi), geo_f.point  # g_{f l_o}
+            quality, step_grads = self.quality.value(alphas), np.zeros((k, 2))
+        # Per finger its Jacobian, law, joint room and whether it has fewer than 6 joints.
+        Js: list[np.ndarray | None] = []
+        modes, rooms, few = [], [], []
+        for i in range(k):
             J = (
                 None
                 if jacobians is None or jacobians[i] is None
-                else np.asarray(jacobians[i], dtype=float)
+                else np.asarray(jacobians[i], float)
             )
-            few_joints = J is not None and J.shape[1] < 6
-            C = None
-            if coordinated and not few_joints:
-                a_dot = self.step[i] * grads[i]
-                local = a.copy()  # Ṽ = a − T_i α̇_o (eq. 5)
-                local[3:5] -= mat2.apply(rolling_block(geo_o, geo_f, eta.psi), a_dot[0], a_dot[1])
-                twists.append(adjoint_apply_rp(R_f_lo, p_f, local))
-                rates.append(a_dot)
-                rows.append(None)
-                freedom.append(2)
-                continue
-            Ad_lo_f = adjoint_inverse_rp(R_f_lo, p_f)
-            if coordinated or self.resolution == "rolling":
-                J_eff = np.eye(6) if J is None else J
-                joints, rows_needed = J_eff.shape[1], self.B.shape[1]
-                if joints < rows_needed:
+            room = None
+            if J is not None:
+                if J.ndim != 2 or J.shape[0] != 6:
+                    raise ValueError(f"jacobians[{i}] must be a (6, n) array, got shape {J.shape}")
+                room = self._room(i)
+                if room is not None and room[0].shape != (J.shape[1],):
                     raise ValueError(
-                        f"finger {i}: its {joints} joints cannot meet the {rows_needed} {self.model!r} contact "
-                        f"constraints (rolling without slip) for a general object motion; use a contact model "
-                        f"with fewer constraints (model='pcwf': 3) or a finger with more joints"
+                        f"finger {i}: joint_positions has {room[0].size} joints, its jacobian {J.shape[1]}"
                     )
-                target = geo_o.metric @ (self.step[i] * grads[i]) if coordinated else np.zeros(2)
-                theta_dot, steer, met = joint_space_law(
-                    Ad_lo_f @ J_eff,
-                    a,
+            Js.append(J)
+            modes.append(self._mode(i, J, coordinated))
+            rooms.append(room)
+            few.append(J is not None and J.shape[1] < 6)
+        max_steer = self.max_steer if coordinated else None
+        if self.compiled:
+            fingers = self._compiled_fingers(
+                V_po, contacts, Js, modes, step_grads, max_steer, rooms
+            )
+        else:
+            fingers = [
+                finger_motion(
+                    self.object_surface.local(eta.alpha_o),
+                    fin.local(eta.alpha_f),
+                    eta.psi,
+                    V_po,
+                    _EYE6 if J is None else J,
                     self.B,
-                    rolling_rate_rows(geo_o, geo_f, eta.psi),
-                    target,
-                    self.max_steer if coordinated else None,
-                    self._room(i) if J is not None else None,
+                    mode,
+                    step_grad,
+                    max_steer,
+                    room,
+                    f,
                 )
-                if not met:
-                    self._warn_once(
-                        ("unmet", i),
-                        f"finger {i}: its contact constraints cannot be met at this "
-                        f"configuration (a singular one?); its joint rates meet them in least squares",
-                    )
-                V_pf = J_eff @ theta_dot
-                if coordinated:
-                    freedom.append(steer)
-                    if steer == 0:
-                        hint = (
-                            " (use model='pcwf': a soft finger's no-spin row takes the last freedom)"
-                            if self.model == "sf"
-                            else ""
-                        )
-                        self._warn_once(
-                            ("no rolling", i),
-                            f"finger {i}: the {self.model!r} contact constraints "
-                            f"leave its {joints} joints no rolling freedom; the coordinated law "
-                            f"follows the individual law on it{hint}",
-                        )
-            else:
-                V_pf = individual_fingertip_twist(self.B, Ad_lo_f, a, self.resolution, J)
-            if few_joints:
-                C = self.B.T @ Ad_lo_f
-            # The contact's resulting motion, from Montana's equations (eq. 10's α̇_o), under
-            # V_{l_o l_f} = Ad_{g_{l_f l_o}}(Ṽ − a) in L_f (= contact_velocity(…, V_po, V_pf)).
-            V_lolf = _lf_from_lo((Ad_lo_f @ V_pf - a).tolist(), eta.psi)
-            twists.append(V_pf)
-            rates.append(np.array(montana_rates(geo_o, geo_f, eta.psi, V_lolf)[1]))
-            rows.append(C)
+                for fin, eta, J, mode, step_grad, room, f in zip(
+                    self.fingertip_surfaces, contacts, Js, modes, step_grads, rooms, few
+                )
+            ]
+        for i, ((*_, steer, met), mode, J) in enumerate(zip(fingers, modes, Js)):
+            if mode != JOINT_SPACE:
+                continue
+            if not met:
+                self._warn_once(
+                    ("unmet", i),
+                    f"finger {i}: its contact constraints cannot be met at this "
+                    f"configuration (a singular one?); its joint rates meet them in least squares",
+                )
+            if coordinated and steer == 0:
+                hint = (
+                    " (use model='pcwf': a soft finger's no-spin row takes the last freedom)"
+                    if self.model == "sf"
+                    else ""
+                )
+                self._warn_once(
+                    ("no rolling", i),
+                    f"finger {i}: the {self.model!r} contact constraints "
+                    f"leave its {6 if J is None else J.shape[1]} joints no rolling freedom; the "
+                    f"coordinated law follows the individual law on it{hint}",
+                )
+        twists = [f[0] for f in fingers]
+        rates = [f[1] for f in fingers]
+        rows = [f[2] for f in fingers]
+        freedom = [f[3] for f in fingers]
         return CoordinatedMotion(
             fingertip_twists=twists,
             alpha_o_dot=rates,
@@ -353,12 +414,87 @@ class CoordinatedMotionGenerator:
             rolling_freedom=freedom if coordinated else None,
         )
 
+    def _mode(self, finger: int, J: np.ndarray | None, coordinated: bool) -> int:
+        """The law of ``finger`` (:func:`finger_motion`'s mode) with its body Jacobian J;
+        ValueError where the finger cannot follow it."""
+        few_joints = J is not None and J.shape[1] < 6
+        if coordinated and not few_joints:
+            return CLOSED_FORM
+        if coordinated or self.resolution == "rolling":
+            joints, rows = 6 if J is None else J.shape[1], self.B.shape[1]
+            if joints < rows:
+                raise ValueError(
+                    f"finger {finger}: its {joints} joints cannot meet the {rows} {self.model!r} contact "
+                    f"constraints (rolling without slip) for a general object motion; use a contact model "
+                    f"with fewer constraints (model='pcwf': 3) or a finger with more joints"
+                )
+            return JOINT_SPACE
+        if self.resolution == "joint" and J is None:
+            raise ValueError("jacobians are required for resolution='joint'")
+        return INDIVIDUAL_MODES[self.resolution]
+
+    def _compiled_fingers(self, V_po, contacts, Js, modes, step_grads, max_steer, rooms) -> list:
+        """:func:`finger_motion`'s results by the compiled kernel: one call for all fingers
+        where their Jacobians have one shape, else one per finger."""
+        k, m = len(contacts), self.B.shape[1]
+        groups = (
+            [range(k)]
+            if len({None if J is None else J.shape for J in Js}) == 1
+            else [range(i, i + 1) for i in range(k)]
+        )
+        out: list = [None] * k
+        for group in groups:
+            first, size = group[0], len(group)
+            J = Js[first]
+            few = J is not None and J.shape[1] < 6
+            no_room = rooms[first] is None
+            V_pf, rates = np.empty((size, 6)), np.empty((size, 2))
+            Cs = np.empty((size, m if few else 0, 6))
+            steered, met = np.empty(size, np.int64), np.empty(size, np.bool_)
+            none = np.empty((size, 0))  # no joint room: no limit damper
+            bad = kernels.fingers_motion(
+                np.array([self.object_surface.local(contacts[i].alpha_o).packed for i in group]),
+                np.array(
+                    [self.fingertip_surfaces[i].local(contacts[i].alpha_f).packed for i in group]
+                ),
+                np.array([contacts[i].psi for i in group]),
+                V_po,
+                np.array([_EYE6 if Js[i] is None else Js[i] for i in group]),
+                self.B,
+                modes[first],
+                np.ascontiguousarray(step_grads[first : first + size]),
+                -1.0 if max_steer is None else max_steer,
+                none if no_room else np.array([rooms[i][0] for i in group]),
+                none if no_room else np.array([rooms[i][1] for i in group]),
+                LIMIT_MARGIN,
+                LIMIT_HORIZON,
+                RTOL,
+                V_pf,
+                rates,
+                Cs,
+                steered,
+                met,
+            )
+            if bad >= 0:
+                raise ValueError(
+                    f"finger {first + bad}: K_f + K~_o is singular: the surfaces osculate "
+                    f"(e.g. plane on plane)"
+                )
+            for j, i in enumerate(group):
+                out[i] = (V_pf[j], rates[j], Cs[j] if few else None, int(steered[j]), bool(met[j]))
+        return out
+
     def _room(self, finger: int) -> tuple[np.ndarray, np.ndarray] | None:
         """(θ − lower, upper − θ) of ``finger`` where its limits and positions are known."""
         if self.joint_limits is None or self.joint_positions is None:
             return None
         lower, upper = self.joint_limits[finger]
         theta = np.asarray(self.joint_positions[finger], dtype=float)
+        if theta.shape != lower.shape or theta.shape != upper.shape:
+            raise ValueError(
+                f"finger {finger}: joint_positions has shape {theta.shape}, its joint_limits "
+                f"{lower.shape} and {upper.shape}"
+            )
         return theta - lower, upper - theta
 
     def _warn_once(self, key: tuple[str, int], message: str) -> None:

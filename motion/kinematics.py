@@ -9,9 +9,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from motion.lstsq import constrained_dls
+from motion import kernels
+from motion.lstsq import RTOL, constrained_dls
 from motion.rigid import check_pose, inverse, log_se3
 from motion.se3 import adjoint_apply, adjoint_inverse_rp, exp_se3
+
+_NO_ROWS = np.empty((0, 6))
 
 
 def revolute_twist(axis, point) -> np.ndarray:
@@ -306,6 +309,10 @@ class DLSInverseKinematics:
         self.lower = lower
         self.upper = upper
         self.weights = self._check_weights(weights)
+        #: Per finger (kept rows, W^½) of its weights (:meth:`_rows`).
+        self._kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        #: Per (fingers, joints) the stacked limits and rows (:meth:`_stacked`).
+        self._stacks: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
 
     @staticmethod
     def _check_weights(weights):
@@ -334,7 +341,10 @@ class DLSInverseKinematics:
 
     def _limits(self, finger: int, n: int) -> tuple[np.ndarray, np.ndarray]:
         if self.chains is not None:
-            return self.chains[finger].lower, self.chains[finger].upper
+            chain = self.chains[finger]
+            if chain.n != n:
+                raise ValueError(f"finger {finger}: its chain has {chain.n} joints, theta {n}")
+            return chain.lower, chain.upper
         lo = (
             np.full(n, -np.inf)
             if self.lower is None
@@ -345,6 +355,11 @@ class DLSInverseKinematics:
             if self.upper is None
             else np.asarray(self.upper[finger], dtype=float)
         )
+        if lo.shape != (n,) or hi.shape != (n,):
+            raise ValueError(
+                f"finger {finger}: its joint limits have shapes {lo.shape} and {hi.shape}, "
+                f"its joints {n}"
+            )
         return lo, hi
 
     def jacobian(self, finger: int, theta) -> np.ndarray:
@@ -352,25 +367,111 @@ class DLSInverseKinematics:
             raise ValueError("no finger model: the sensed state must supply each finger's jacobian")
         return self.chains[finger].body_jacobian(theta)
 
-    def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
+    def _rows(self, finger: int) -> tuple[np.ndarray, np.ndarray]:
+        """(kept rows, their W^½) of ``finger``'s task-space weights, for the kernel."""
+        rows = self._kept.get(finger)
+        if rows is None:
+            w = self.finger_weights(finger)
+            keep = np.arange(6) if w is None else np.flatnonzero(w > 0)
+            scale = np.ones(6) if w is None else np.sqrt(w[keep])
+            rows = self._kept[finger] = (keep, scale)
+        return rows
+
+    def _step(self, finger: int, theta, twist, jacobian, dt: float, rows: np.ndarray):
+        """(θ_cmd, θ̇) from the compiled joint step (:func:`motion.kernels.joint_step`)."""
         theta = np.asarray(theta, dtype=float)
+        J = np.asarray(jacobian, dtype=float)
+        V = np.asarray(twist, dtype=float)
+        if J.shape != (6, theta.size) or V.shape != (6,):
+            raise ValueError(
+                f"finger {finger}: jacobian must be (6, {theta.size}) and twist a 6-vector, "
+                f"got {J.shape} and {V.shape}"
+            )
         lo, hi = self._limits(finger, theta.size)
-        # The weights were checked on construction.
-        J, V = _weighted_rows(
-            np.asarray(jacobian, dtype=float),
-            np.asarray(twist, dtype=float),
-            self.finger_weights(finger),
+        keep, scale = self._rows(finger)
+        theta_cmd, rates = np.empty(theta.size), np.empty(theta.size)
+        kernels.joint_step(
+            J, V, keep, scale, rows, theta, lo, hi, float(dt), self.damping, RTOL, theta_cmd, rates
         )
-        rates = _limited_dls_rates(J, V, theta, lo, hi, dt, self.damping)
-        return np.clip(theta + rates * dt, lo, hi), rates
+        return theta_cmd, rates
+
+    def joint_steps(self, thetas, twists, jacobians, dt: float, rows=None) -> list:
+        """(θ_cmd, θ̇) of every finger i: :meth:`prioritised_joint_step` with ``rows[i]``
+        where given, else :meth:`joint_step` — in one compiled call
+        (:func:`motion.kernels.joint_steps`) where the fingers have as many joints and rows."""
+        k = len(thetas)
+        rows = [None] * k if rows is None else list(rows)
+        given = sum(C is not None for C in rows)
+        T: np.ndarray | None = None
+        C: np.ndarray | None = None
+        if given in (0, k):  # else some fingers have rows and others not: one call each
+            try:  # ragged joint counts or rows: one call per finger
+                T = np.array(thetas, dtype=float)
+                C = np.empty((k, 0, 6)) if given == 0 else np.array(rows, dtype=float)
+            except ValueError:
+                T = C = None
+        if T is None or C is None or T.ndim != 2 or C.ndim != 3 or C.shape[2] != 6:
+            return [
+                self.joint_step(i, t, V, J, dt)
+                if R is None
+                else self.prioritised_joint_step(i, t, V, J, dt, R)
+                for i, (t, V, J, R) in enumerate(zip(thetas, twists, jacobians, rows))
+            ]
+        n = T.shape[1]
+        J, V = np.array(jacobians, dtype=float), np.array(twists, dtype=float)
+        if J.shape != (k, 6, n) or V.shape != (k, 6):
+            raise ValueError(
+                f"jacobians must be {k} (6, {n}) arrays and twists {k} 6-vectors, "
+                f"got {J.shape} and {V.shape}"
+            )
+        lower, upper, keeps, counts, scales = self._stacked(k, n)
+        theta_cmd, rates = np.empty((k, n)), np.empty((k, n))
+        kernels.joint_steps(
+            J,
+            V,
+            keeps,
+            counts,
+            scales,
+            C,
+            T,
+            lower,
+            upper,
+            float(dt),
+            self.damping,
+            RTOL,
+            theta_cmd,
+            rates,
+        )
+        return list(zip(theta_cmd, rates))
+
+    def _stacked(self, k: int, n: int) -> tuple[np.ndarray, ...]:
+        """Limits and weighted rows of fingers 0 … k−1 (n joints each) as the rows of
+        arrays, for :func:`motion.kernels.joint_steps`; computed once."""
+        stacked = self._stacks.get((k, n))
+        if stacked is None:
+            limits = [self._limits(i, n) for i in range(k)]
+            rows = [self._rows(i) for i in range(k)]
+            keeps, scales = np.zeros((k, 6), np.int64), np.zeros((k, 6))
+            for i, (keep, scale) in enumerate(rows):
+                keeps[i, : keep.size], scales[i, : keep.size] = keep, scale
+            stacked = self._stacks[(k, n)] = (
+                np.array([lo for lo, _ in limits], dtype=float),
+                np.array([hi for _, hi in limits], dtype=float),
+                keeps,
+                np.array([keep.size for keep, _ in rows]),
+                scales,
+            )
+        return stacked
+
+    def joint_step(self, finger: int, theta, twist, jacobian, dt: float):
+        """(θ_cmd, θ̇): the limited DLS rates of the (weighted) twist
+        (:func:`limited_dls_rates`) and θ + θ̇ dt within the limits."""
+        return self._step(finger, theta, twist, jacobian, dt, _NO_ROWS)
 
     def prioritised_joint_step(self, finger: int, theta, twist, jacobian, dt: float, rows):
         """:meth:`joint_step` with the twist's ``rows`` (m × 6, e.g. the contact rows of
         ``CoordinatedMotion.contact_rows``) realised first (:func:`prioritised_dls_rates`)."""
-        theta = np.asarray(theta, dtype=float)
-        lo, hi = self._limits(finger, theta.size)
-        J, V = np.asarray(jacobian, dtype=float), np.asarray(twist, dtype=float)
         C = np.asarray(rows, dtype=float)
-        Jw, Vw = _weighted_rows(J, V, self.finger_weights(finger))
-        rates = _prioritised_dls_rates(C @ J, C @ V, Jw, Vw, theta, lo, hi, dt, self.damping)
-        return np.clip(theta + rates * dt, lo, hi), rates
+        if C.ndim != 2 or C.shape[1] != 6:
+            raise ValueError(f"rows must be an (m, 6) array of twist rows, got shape {C.shape}")
+        return self._step(finger, theta, twist, jacobian, dt, C)

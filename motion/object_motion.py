@@ -10,6 +10,7 @@ the one the fingers must apply: gravity compensation plus a task wrench.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from bisect import bisect_right
 from collections.abc import Sequence
 from itertools import pairwise
 
@@ -18,6 +19,7 @@ import numpy as np
 from motion import se3
 from motion.rigid import check_pose, inverse, log_se3
 from motion.se3 import cross
+from motion.se3_kernels import object_target
 from motion.types import ObjectTarget
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -86,10 +88,27 @@ class ObjectMotionGenerator(ABC):
         if self.start_pose is None:
             self.start_pose = g_po.copy()
         g_d, V_d = self.reference(float(t) - self.t0)
-        wrench = gravity_wrench(g_po[:3, :3], self.mass, self.com, self.gravity) + self.task_wrench
-        return ObjectTarget(
-            pose=g_d, twist=tracking_twist(g_po, g_d, V_d, self.gain, g_op), wrench=wrench
+        g_d, V_d = np.asarray(g_d, dtype=float), np.asarray(V_d, dtype=float)
+        if g_d.shape != (4, 4) or V_d.shape != (6,):
+            raise ValueError(
+                f"reference() must give a 4×4 pose and a 6-vector, got {g_d.shape}, {V_d.shape}"
+            )
+        # tracking_twist and gravity_wrench + the task wrench, in one compiled call.
+        twist, wrench = np.empty(6), np.empty(6)
+        object_target(
+            g_po,
+            g_op,
+            g_d,
+            V_d,
+            self.gain,
+            self.mass,
+            self.com,
+            self.gravity,
+            self.task_wrench,
+            twist,
+            wrench,
         )
+        return ObjectTarget(pose=g_d, twist=twist, wrench=wrench)
 
 
 class StraightLineMotion(ObjectMotionGenerator):
@@ -111,9 +130,23 @@ class StraightLineMotion(ObjectMotionGenerator):
             "target() sets the start pose before the first reference"
         )
         g = self.start_pose.copy()
-        g[:3, 3] += s * self.displacement
+        d0, d1, d2 = self.displacement.tolist()
+        g[0, 3] += s * d0
+        g[1, 3] += s * d1
+        g[2, 3] += s * d2
         ds = ds / self.duration if 0.0 <= t <= self.duration else 0.0
-        return g, np.concatenate([g[:3, :3].T @ self.displacement * ds, np.zeros(3)])
+        (r00, r01, r02, _), (r10, r11, r12, _), (r20, r21, r22, _), _ = g.tolist()
+        # Body velocity: Rᵀ d ds (the orientation is fixed).
+        return g, np.array(
+            [
+                (r00 * d0 + r10 * d1 + r20 * d2) * ds,
+                (r01 * d0 + r11 * d1 + r21 * d2) * ds,
+                (r02 * d0 + r12 * d1 + r22 * d2) * ds,
+                0.0,
+                0.0,
+                0.0,
+            ]
+        )
 
 
 class ScrewMotion(ObjectMotionGenerator):
@@ -142,13 +175,15 @@ class WaypointMotion(ObjectMotionGenerator):
         poses = [check_pose(g, f"poses[{k}]") for k, g in enumerate(poses)]
         super().__init__(start_pose=poses[0], **kwargs)
         self.times, self.poses = t_k, poses
+        self._times = t_k.tolist()  # for bisect, in floats
         self.twists = [log_se3(inverse(a) @ b) for a, b in pairwise(poses)]
 
     def reference(self, t):
-        if t >= self.times[-1]:
+        times = self._times
+        if t >= times[-1]:
             return self.poses[-1].copy(), np.zeros(6)
-        k = max(int(np.searchsorted(self.times, t, side="right")) - 1, 0)
-        T = self.times[k + 1] - self.times[k]
-        s, ds = quintic((t - self.times[k]) / T)
-        ds = ds / T if t >= self.times[0] else 0.0
+        k = max(bisect_right(times, t) - 1, 0)
+        T = times[k + 1] - times[k]
+        s, ds = quintic((t - times[k]) / T)
+        ds = ds / T if t >= times[0] else 0.0
         return self.poses[k] @ se3.exp_se3(s * self.twists[k]), ds * self.twists[k]

@@ -8,14 +8,16 @@ Generator).  Data types: motion.types; conventions: docs/conventions.md, docs/mo
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from motion.contact_kinematics import contact_from_tactile
+from motion.contact_kinematics import TactileContacts, contact_from_tactile
 from motion.rigid import inverse
+from motion.se3_kernels import pose_inverse
 from motion.surfaces import Surface
 from motion.types import (
     ContactCoordinates,
@@ -113,6 +115,23 @@ class PrioritisedInverseKinematics(InverseKinematics, Protocol):
         where it cannot hold), the twist's other rows in least squares within that."""
 
 
+@runtime_checkable
+class BatchInverseKinematics(PrioritisedInverseKinematics, Protocol):
+    """A PrioritisedInverseKinematics that also steps every finger at once — the optional
+    method the pipeline uses in place of one call per finger."""
+
+    def joint_steps(
+        self,
+        thetas: Sequence[np.ndarray],
+        twists: Sequence[np.ndarray],
+        jacobians: Sequence[np.ndarray],
+        dt: float,
+        rows: Sequence[np.ndarray | None] | None = None,
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(θ_cmd, θ̇) of every finger i: :meth:`prioritised_joint_step` with ``rows[i]``
+        where given, else :meth:`joint_step`."""
+
+
 def sensed_contacts(
     obj: Surface, fingertips: Sequence[Surface], sensed: SensedState, g_op: np.ndarray | None = None
 ) -> list[ContactCoordinates]:
@@ -147,7 +166,8 @@ class CoSAM2Pipeline:
         (``DLSInverseKinematics`` does), the contact rows the coordinator returns for
         fingers with fewer than 6 joints are realised first in their joint commands.
         Without it those fingers get plain ``joint_step``, and the compliance correction
-        and the damping may break their contact constraints.
+        and the damping may break their contact constraints.  Where it implements
+        BatchInverseKinematics (``DLSInverseKinematics`` does), all fingers step in one call.
     profile : when True (or later ``pipeline.profile = True``), every ``step`` times its
         modules and returns them as ``ControlCommand.timings`` (``StepTimings``); off, a
         step reads no clock and ``timings`` is None.
@@ -186,8 +206,12 @@ class CoSAM2Pipeline:
         self.force_generator = force_generator
         self.compliance = compliance
         self.ik = ik
+        #: η of the fingers from tactile data, all at once (``sensed_contacts``' formulas).
+        self.tactile = TactileContacts(object_surface, self.fingertip_surfaces)
         #: ``ik`` where it is a PrioritisedInverseKinematics, else None.
         self.prioritised_ik = ik if isinstance(ik, PrioritisedInverseKinematics) else None
+        #: ``ik`` where it is a BatchInverseKinematics, else None.
+        self.batch_ik = ik if isinstance(ik, BatchInverseKinematics) else None
         self.profile = bool(profile)
 
     def _jacobian(self, i: int, f: FingerSensing) -> np.ndarray:
@@ -208,10 +232,20 @@ class CoSAM2Pipeline:
                 f"the pipeline {len(self.fingertip_surfaces)}"
             )
         dt = float(dt)
-        if not np.isfinite(dt) or dt <= 0.0:
+        if not math.isfinite(dt) or dt <= 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
-        g_op = inverse(sensed.g_po)  # sensed.g_po was checked by SensedState
-        contacts = sensed_contacts(self.object_surface, self.fingertip_surfaces, sensed, g_op)
+        g_op = np.empty((4, 4))
+        pose_inverse(sensed.g_po, g_op)  # sensed.g_po was checked by SensedState
+        fingers = sensed.fingers
+        if all(f.eta is None for f in fingers):
+            contacts = self.tactile(
+                [f.contact_point for f in fingers],
+                [f.contact_normal for f in fingers],
+                g_op,
+                [f.g_pf for f in fingers],
+            )
+        else:
+            contacts = sensed_contacts(self.object_surface, self.fingertip_surfaces, sensed, g_op)
         t0 = clock()
         target = self.object_motion.target(sensed.time, sensed.g_po, g_op)
         t1 = clock()
@@ -229,20 +263,25 @@ class CoSAM2Pipeline:
             motion.fingertip_twists, forces.fingertip_wrenches, measured
         )
         t5 = clock()
-        commands, ik_time = [], t2 - t1
+        ik_time = t2 - t1
         rows = motion.contact_rows or [None] * len(twists)
-        for i, (f, J, V, C) in enumerate(zip(sensed.fingers, jacobians, twists, rows)):
-            t = clock()
-            if C is not None and self.prioritised_ik is not None:
-                theta_cmd, theta_dot = self.prioritised_ik.prioritised_joint_step(
-                    i, f.theta, V, J, dt, C
-                )
-            else:
-                theta_cmd, theta_dot = self.ik.joint_step(i, f.theta, V, J, dt)
-            ik_time += clock() - t
-            commands.append(
-                FingerCommand(theta=theta_cmd, theta_dot=theta_dot, twist=np.asarray(V))
+        t = clock()
+        if self.batch_ik is not None:
+            steps = self.batch_ik.joint_steps(
+                [f.theta for f in fingers], twists, jacobians, dt, rows
             )
+        else:
+            steps = [
+                self.ik.joint_step(i, f.theta, V, J, dt)
+                if C is None or self.prioritised_ik is None
+                else self.prioritised_ik.prioritised_joint_step(i, f.theta, V, J, dt, C)
+                for i, (f, J, V, C) in enumerate(zip(fingers, jacobians, twists, rows))
+            ]
+        ik_time += clock() - t
+        commands = [
+            FingerCommand(theta=theta_cmd, theta_dot=theta_dot, twist=np.asarray(V))
+            for (theta_cmd, theta_dot), V in zip(steps, twists)
+        ]
         command = ControlCommand(
             time=sensed.time,
             fingers=commands,

@@ -7,6 +7,7 @@ chart is eq. (8)'s M_{o_i}⁻² (∂f/∂α_{o_i})ᵀ; then df/dt = Σ_i λ_i �
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 
@@ -14,6 +15,8 @@ import numpy as np
 
 from grasp_forces import Contact, Grasp
 from grasp_forces.contact import MODEL_COLUMNS, MODELS, stacked_grasp_map
+from grasp_forces.kernels import MODEL_CODES
+from motion import kernels
 from motion.contact_kinematics import R_psi3
 from motion.se3 import cross3
 from motion.surfaces import Cylinder, Ellipsoid, Sphere, Surface
@@ -22,16 +25,18 @@ _FLIP = np.array([1.0, -1.0, -1.0])
 
 
 def _alphas(alphas) -> list[np.ndarray]:
-    if type(alphas) is _Checked:
+    if type(alphas) is CheckedAlphas:
         return alphas
-    out = _Checked(np.asarray(a, dtype=float) for a in alphas)
-    if not out or any(a.shape != (2,) or not np.isfinite(a).all() for a in out):
+    out = CheckedAlphas(np.asarray(a, dtype=float) for a in alphas)
+    if not out or any(a.shape != (2,) or not all(map(math.isfinite, a.tolist())) for a in out):
         raise ValueError("alphas must be a non-empty list of finite (u, v) pairs")
     return out
 
 
-class _Checked(list):
-    """A list of α already checked by _alphas (internal: avoids re-checking per call)."""
+class CheckedAlphas(list):
+    """A list of contact coordinates α_{o_i} known to be finite float arrays of shape (2,)
+    (e.g. the ``alpha_o`` of ContactCoordinates, checked on construction): a quality
+    function takes it without checking it again."""
 
 
 class QualityFunction(ABC):
@@ -90,15 +95,17 @@ class ContactDistanceQuality(QualityFunction):
         """f and ∇_i f = (M_iᵀM_i)⁻¹ (∂f/∂α_i)ᵀ = ∓2 M_i⁻¹ [x_i y_i]ᵀ (p_2 − p_1), since
         ∂c/∂α = [x y] M: from the local geometry at both contacts."""
         a1, a2 = self._pair(alphas)
-        g1, g2 = self.surface.local(a1), self.surface.local(a2)
-        d = g2.point - g1.point
+        # In floats from the packed geometry: point 0–2, frame rows 3–11, metric 12–15.
+        g1, g2 = self.surface.local(a1).packed.tolist(), self.surface.local(a2).packed.tolist()
+        d0, d1, d2 = g2[0] - g1[0], g2[1] - g1[1], g2[2] - g1[2]
         out = []
-        for geo, sign in ((g1, -2.0), (g2, 2.0)):
-            e0, e1 = (sign * (d @ geo.frame[:, :2])).tolist()
-            (m00, m01), (m10, m11) = geo.metric.tolist()  # M⁻¹ e by Cramer's rule
+        for g, sign in ((g1, -2.0), (g2, 2.0)):
+            e0 = sign * (d0 * g[3] + d1 * g[6] + d2 * g[9])  # sign · xᵀ d
+            e1 = sign * (d0 * g[4] + d1 * g[7] + d2 * g[10])  # sign · yᵀ d
+            m00, m01, m10, m11 = g[12:16]  # M⁻¹ e by Cramer's rule
             det = m00 * m11 - m01 * m10
             out.append(np.array([(m11 * e0 - m01 * e1) / det, (m00 * e1 - m10 * e0) / det]))
-        return float(d @ d), out
+        return d0 * d0 + d1 * d1 + d2 * d2, out
 
     @staticmethod
     def _pair(alphas):
@@ -213,11 +220,17 @@ class GraspMapQuality(QualityFunction):
         if model not in MODELS:
             raise ValueError(f"model must be one of {tuple(MODELS)}, got {model!r}")
         self.model = model
+        self._code = MODEL_CODES[model]
         self.length = float(length)
         super().__init__(surface)
 
     def value(self, alphas):
-        return float(np.linalg.svd(self._grasp_map(_alphas(alphas)), compute_uv=False)[-1])
+        """σ_min of the scaled grasp map (compiled: :func:`motion.kernels.sigma_min`)."""
+        return float(kernels.sigma_min(self._packed(_alphas(alphas)), self._code, self.length))
+
+    def _packed(self, alphas) -> np.ndarray:
+        """The packed local geometries (k × 22) at the checked ``alphas``."""
+        return np.array([self.surface.local(a).packed for a in alphas])
 
     def _grasp_map(self, alphas) -> np.ndarray:
         """:func:`grasp_map` from the surface's local geometry, without building a Grasp:
@@ -282,9 +295,12 @@ class GraspMapQuality(QualityFunction):
         return self._value_and_partials(alphas)[1]
 
     def value_and_gradient(self, alphas):
-        alphas = _alphas(alphas)  # checked once: _value_and_partials reuses it
-        f, partials = self._value_and_partials(alphas)
-        return f, self._metric_gradient(alphas, partials)
+        """(σ_min, ∇f) by the compiled kernel (:func:`motion.kernels.sigma_min_gradient`)
+        of :meth:`partials` and :meth:`gradient`, their reference."""
+        alphas = _alphas(alphas)
+        grads = np.empty((len(alphas), 2))
+        f = kernels.sigma_min_gradient(self._packed(alphas), self._code, self.length, grads)
+        return float(f), list(grads)
 
 
 def _frame_apply(E, w) -> tuple[float, float, float]:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import NamedTuple
 
 import numpy as np
 
@@ -41,25 +40,62 @@ def _unit(n, name: str = "normal") -> np.ndarray:
     return n / norm
 
 
-class LocalGeometry(NamedTuple):
+class LocalGeometry:
     """Everything the contact kinematics needs of a surface at one α, from one evaluation
-    of the chart's derivatives (see the module docstring for the formulas).  The arrays
-    are read-only: they are shared by every caller at that α."""
+    of the chart's derivatives (see the module docstring for the formulas): ``packed``,
+    the 22-vector (point, Gauss frame row by row, metric, curvature, torsion) that the
+    compiled kernels read (motion.kernels), and its parts as views, made on first use.
+    The arrays are read-only: they are shared by every caller at that α."""
 
-    point: np.ndarray  # c(α)
-    frame: np.ndarray  # Gauss frame R = [x y z]
-    metric: np.ndarray  # M (2×2)
-    curvature: np.ndarray  # K (2×2)
-    torsion: np.ndarray  # T (2,)
+    __slots__ = ("_curvature", "_frame", "_metric", "_point", "_torsion", "packed")
+    _point: np.ndarray | None
+    _frame: np.ndarray | None
+    _metric: np.ndarray | None
+    _curvature: np.ndarray | None
+    _torsion: np.ndarray | None
+
+    def __init__(self, packed: np.ndarray):
+        packed.setflags(write=False)
+        self.packed = packed
+        self._point = self._frame = self._metric = self._curvature = self._torsion = None
+
+    @property
+    def point(self) -> np.ndarray:
+        """c(α)."""
+        if self._point is None:
+            self._point = self.packed[0:3]
+        return self._point
+
+    @property
+    def frame(self) -> np.ndarray:
+        """The Gauss frame R = [x y z]."""
+        if self._frame is None:
+            self._frame = self.packed[3:12].reshape(3, 3)
+        return self._frame
+
+    @property
+    def metric(self) -> np.ndarray:
+        """M (2×2)."""
+        if self._metric is None:
+            self._metric = self.packed[12:16].reshape(2, 2)
+        return self._metric
+
+    @property
+    def curvature(self) -> np.ndarray:
+        """K (2×2)."""
+        if self._curvature is None:
+            self._curvature = self.packed[16:20].reshape(2, 2)
+        return self._curvature
+
+    @property
+    def torsion(self) -> np.ndarray:
+        """T (2,)."""
+        if self._torsion is None:
+            self._torsion = self.packed[20:22]
+        return self._torsion
 
 
 _CACHE_SIZE = 32
-
-
-def _frozen(*arrays):
-    for a in arrays:
-        a.setflags(write=False)
-    return arrays
 
 
 class Surface(ABC):
@@ -100,6 +136,15 @@ class Surface(ABC):
             geo = cache[key] = self._local(alpha)
         return geo
 
+    def remember(self, alpha: np.ndarray, packed: np.ndarray) -> LocalGeometry:
+        """Keep ``packed`` (22,), this surface's local geometry at the finite α computed
+        elsewhere (a compiled kernel's, :mod:`motion.surface_kernels`), for :meth:`local`."""
+        cache = self.__dict__.setdefault("_local_cache", {})
+        if len(cache) >= _CACHE_SIZE:
+            cache.clear()
+        geo = cache[(float(alpha[0]), float(alpha[1]))] = LocalGeometry(packed)
+        return geo
+
     def _local(self, alpha: np.ndarray) -> LocalGeometry:
         # The formulas of the module docstring, in floats (3-vectors and 2×2 blocks).
         (c, (a0, a1, a2), (b0, b1, b2), (p0, p1, p2), (q0, q1, q2), (r0, r1, r2)) = self.chart(
@@ -124,16 +169,18 @@ class Surface(ABC):
         )
         h0, h1, h3 = e * m, e * n + f * l, f * n + g * l  # II M⁻¹ (K is symmetric: no (1, 0) entry)
         k01 = -(m * h1)
-        K = np.array([[-(m * h0), k01], [k01, -(n * h1 + l * h3)]])
         # T = [y·c_uu, y·c_uv] / |c_u| M⁻¹.
         t0, t1 = (y0 * p0 + y1 * p1 + y2 * p2) / ncu, (y0 * q0 + y1 * q1 + y2 * q2) / ncu
         return LocalGeometry(
-            *_frozen(
-                np.array(c, dtype=float),
-                np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]]),
-                np.array([[ncu, xcv], [0.0, ny]]),
-                K,
-                np.array([t0 * m, t0 * n + t1 * l]),
+            np.array(
+                [
+                    *c,
+                    *(x0, y0, z0, x1, y1, z1, x2, y2, z2),
+                    *(ncu, xcv, 0.0, ny),
+                    *(-(m * h0), k01, k01, -(n * h1 + l * h3)),
+                    *(t0 * m, t0 * n + t1 * l),
+                ],
+                dtype=float,
             )
         )
 
