@@ -476,22 +476,31 @@ def lu_solve(M, n, b):
 def kkt_direction(g, H, A, r, res, K, sol, d):
     """Solve `[[H, Aᵀ], [A, 0]] [d; λ] = [g; res]` (res = A u − rhs at the point) by LU of the
     whole KKT matrix, as the Python loop does with LAPACK: H is block diagonal (4 × 4 per
-    contact), A has r rows. d is minus the Newton step; False when the matrix is singular."""
+    contact), A has r rows. d is minus the Newton step; False when the matrix is singular.
+
+    The first block row is divided by h, the largest ∂²Φ/∂a² (the same d, λ scaled by 1/h;
+    within a small factor of max |H|, and blind to the pads' constant 1): at large loads H
+    is ~1/f³ against O(1) entries of A, and unscaled the LU's round-off (relative to A)
+    would swamp H entirely (docs/bhm.md, "Scale")."""
     k = H.shape[0]
     size = U * k
     n = size + r
+    h = 0.0
+    for i in range(k):
+        h = max(h, abs(H[i, 0, 0]))
+    scale = 1.0 / h if h > 0.0 else 1.0
     for i in range(n):
         for c in range(n):
             K[i, c] = 0.0
     for i in range(k):
         for j in range(U):
             for l in range(U):
-                K[U * i + j, U * i + l] = H[i, j, l]
+                K[U * i + j, U * i + l] = H[i, j, l] * scale
     for i in range(r):
         for c in range(size):
             K[size + i, c] = K[c, size + i] = A[i, c]
     for c in range(size):
-        sol[c] = g[c]
+        sol[c] = g[c] * scale
     for i in range(r):
         sol[size + i] = res[i]
     if not lu_solve(K, n, sol):
@@ -504,20 +513,20 @@ def kkt_direction(g, H, A, r, res, K, sol, d):
 # --- Newton on Φ (eq. 17) restricted to G_u u = w ---------------------------------------------
 @njit(cache=True)
 def bhm_newton(
-    u, A, r, w, models, mu, f_max, tol, first, max_iter, warm, phi_test, K, sol, res, g, H, d, trial
+    u, A, r, w, models, mu, f_max, tol, first, max_iter, warm, phi, K, sol, res, g, H, d, trial
 ):
-    """Damped Newton on Φ with A u = w from ``u`` (overwritten with the result).
+    """Damped Newton on Φ with A u = w from ``u`` (overwritten with the result); ``phi`` = Φ(u).
 
     Each step solves the KKT system `[[H, Aᵀ], [A, 0]] [d; λ] = [∇Φ; A u − w]`
     (:func:`kkt_direction`); the step halves until P ≻ 0 and Armijo holds on the
     difference-form change (:func:`phi_change`), :data:`ERROR` once the move step·max|d|
-    falls below MIN_STEP (1 + max|u|). Converged after a full step whose Newton
-    decrement λ² = ∇Φᵀd satisfies λ²/2 ≤ tol (1 + |``phi_test``|). ``warm``: u need not
-    satisfy A u = w, and the first step is the infeasible-start Newton step, taken in
-    full; if it leaves the cones the kernel stops with :data:`RESTART` (the caller
-    supplies a feasible start and calls again with ``first`` = the next iteration).
-    Iterations are numbered from ``first``. Returns (status, iterations, Φ, decrement), the
-    decrement NaN when a factorisation failed.
+    falls below MIN_STEP (1 + max|u|). Converged after a full step from an iterate u whose
+    Newton decrement λ² = ∇Φᵀd satisfies λ²/2 ≤ tol (1 + |Φ(u)|) (docs/bhm.md, "Stopping
+    rule"). ``warm``: u need not satisfy A u = w, and the first step is the infeasible-start
+    Newton step, taken in full; if it leaves the cones the kernel stops with :data:`RESTART`
+    (the caller supplies a feasible start and calls again with ``first`` = the next
+    iteration). Iterations are numbered from ``first``. Returns (status, iterations, Φ,
+    decrement), the decrement NaN when a factorisation failed.
     """
     size = u.shape[0]
     decrement = math.nan
@@ -525,7 +534,7 @@ def bhm_newton(
         phi_derivatives(u, models, mu, f_max, g, H)
         residual(A, r, u, w, res)
         if not kkt_direction(g, H, A, r, res, K, sol, d):
-            return ERROR, iteration, phi_value(u, models, mu, f_max), math.nan
+            return ERROR, iteration, phi, math.nan
         decrement = 0.0
         for c in range(size):
             decrement += g[c] * d[c]
@@ -534,11 +543,12 @@ def bhm_newton(
         if warm:
             for c in range(size):
                 trial[c] = u[c] - d[c]
-            if phi_value(trial, models, mu, f_max) == math.inf:
+            phi_trial = phi_value(trial, models, mu, f_max)
+            if phi_trial == math.inf:
                 return RESTART, iteration, math.nan, decrement
             warm = False
         else:
-            converged = 0.5 * decrement <= tol * (1.0 + abs(phi_test))
+            converged = 0.5 * decrement <= tol * (1.0 + abs(phi))
             # The move step·|d| relative to u: far from the optimum Φ is nearly linear, the
             # Newton step enormous and the accepted step tiny, though the move is not.
             d_max, u_max = 0.0, 0.0
@@ -550,18 +560,20 @@ def bhm_newton(
                 for c in range(size):
                     trial[c] = u[c] - step * d[c]
                 # A small decrement stops only with the full step: a damped one is no Newton step.
-                if phi_value(trial, models, mu, f_max) < math.inf and (
+                phi_trial = phi_value(trial, models, mu, f_max)
+                if phi_trial < math.inf and (
                     (converged and step == 1.0)
                     or phi_change(u, trial, models, mu, f_max) <= -ARMIJO * step * decrement
                 ):
                     break
                 step *= 0.5
                 if step * step_scale < MIN_STEP:
-                    return ERROR, iteration, phi_value(u, models, mu, f_max), decrement
+                    return ERROR, iteration, phi, decrement
         u[:] = trial
+        phi = phi_trial
         if converged and step == 1.0:
-            return OPTIMAL, iteration, phi_value(u, models, mu, f_max), decrement
-    return MAX_ITER, max_iter, phi_value(u, models, mu, f_max), decrement
+            return OPTIMAL, iteration, phi, decrement
+    return MAX_ITER, max_iter, phi, decrement
 
 
 # --- the barrier method: margin, a strictly feasible start, min Σ f_n --------------------------
@@ -1398,9 +1410,12 @@ def finite(values):
     return True
 
 
-#: The cold tick's barrier start runs to a gap ≤ MAX_MARGIN · t: near the max-margin start of the
-#: Python path, which Newton leaves in as few iterations.
-MAX_MARGIN = 1e-3
+#: The cold tick's phase I stops at the first centred point whose gap is ≤ MAX_MARGIN · (t − threshold):
+#: any strictly feasible point will do, the least-Σ f_n step after it sets the scale.
+MAX_MARGIN = 1.0
+
+#: Relative accuracy of the cold tick's least-Σ f_n start: a start, not an answer.
+BALANCED_REL = 0.1
 
 #: Smallest projection of the previous tangent onto the new tangent plane that is carried forward.
 TRANSPORT_MIN = 0.1
@@ -1460,9 +1475,11 @@ def tick(
     and G from them and ``positions``; the previous x is mapped into the new frames through
     the object frame. ``grasp_map`` True: G is given (x stays in its contact coordinates).
     ``warm``: start from x (infeasible-start Newton step); otherwise, or when that step leaves
-    the cones, from the squeeze start or else (``barrier_start``; otherwise the kernel stops
-    with RESTART, Φ of the warm start in place of Φ, for the caller's start) a strictly
-    feasible point of the barrier method. Writes x, G, G_u, u (and
+    the cones, from the warm start projected onto G x = w or the squeeze start, or else
+    (``barrier_start``; otherwise the kernel stops with RESTART, Φ of the warm start in place
+    of Φ, for the caller's start) from the barrier method's strictly feasible point
+    (:func:`_phase_one`), also where Newton fails from the quick start. Phase I's INFEASIBLE
+    (t* ≤ 1e-9 (1 + ‖w‖) proven) and MAX_ITER come back as the status. Writes x, G, G_u, u (and
     frames). Returns (status, iterations, Φ, ‖Gx − w‖, cone margin, cold start used); status
     ERROR with NaN Φ when G is not certified full rank on a cold start (the caller falls back).
     """
@@ -1592,7 +1609,7 @@ def tick(
     cold = status == RESTART
     if cold:
         # The starts of the Python path: the projected warm start, the squeeze, else (here) the barrier
-        # method's strictly feasible point.
+        # method's strictly feasible point (phase I, near the max-margin point).
         if not _certified_rank6(G, gram):
             return ERROR, nit, math.nan, math.nan, math.nan, cold
         projected = False
@@ -1605,21 +1622,88 @@ def tick(
                 for c in range(size):
                     start[c] = u[c] + d[c]
                 projected = phi_value(start, models, mu, f_max) < math.inf
-        if not projected and not squeeze_start(
+        quick = projected or squeeze_start(
             start, G_u, 6, wrench, models, mu, f_max, S, lam, res, d, trial
-        ):
-            if not barrier_start:
-                return RESTART, nit, phi_test, math.nan, math.nan, cold
-            scale = 1.0 + math.sqrt(
-                wrench[0] ** 2
-                + wrench[1] ** 2
-                + wrench[2] ** 2
-                + wrench[3] ** 2
-                + wrench[4] ** 2
-                + wrench[5] ** 2
-            )
-            found = _phase_one(
-                start,
+        )
+        if not quick and not barrier_start:
+            return RESTART, nit, phi_test, math.nan, math.nan, cold
+        # Newton from the quick start; where there is none, or Newton fails from it (a start deep in
+        # a narrow valley, docs/bhm.md "Feasible start"), from the barrier method's start with a
+        # budget of its own.
+        barrier = not quick
+        budget = max_iter
+        while True:
+            if barrier:
+                scale = 1.0 + math.sqrt(
+                    wrench[0] ** 2
+                    + wrench[1] ** 2
+                    + wrench[2] ** 2
+                    + wrench[3] ** 2
+                    + wrench[4] ** 2
+                    + wrench[5] ** 2
+                )
+                found = _phase_one(
+                    start,
+                    u,
+                    G_u,
+                    6,
+                    wrench,
+                    models,
+                    mu,
+                    f_max,
+                    scale,
+                    CLOSURE_TOL * scale,
+                    MAX_MARGIN,
+                    S,
+                    lam,
+                    g,
+                    H,
+                    h_t,
+                    d,
+                    trial,
+                    Z,
+                    Q,
+                    Hz,
+                    gz,
+                    T,
+                )
+                if found != OPTIMAL:
+                    x[:] = math.nan
+                    return found, nit, math.nan, math.nan, math.nan, cold
+                # Phase I's point squeezes hard (its Σ f_n bound is loose); the least Σ f_n with a
+                # margin of min(t, 1 N)/2 (the Python path's balanced start) is near the optimum's
+                # scale. Every iterate stays strictly inside, whatever the status.
+                shift = 0.5 * min(min_slack(start, 0.0, models, mu, f_max, math.inf), 1.0)
+                barrier_solve(
+                    start,
+                    shift,
+                    G_u,
+                    6,
+                    wrench,
+                    models,
+                    mu,
+                    f_max,
+                    math.inf,
+                    math.inf,
+                    MIN_NORMAL,
+                    barrier_degree(models, f_max, False) / normal_sum(start, models, mu),
+                    0.0,
+                    0.0,
+                    BALANCED_REL,
+                    BARRIER_MAX_NEWTON,
+                    g,
+                    H,
+                    h_t,
+                    d,
+                    trial,
+                    Z,
+                    Q,
+                    Hz,
+                    gz,
+                    T,
+                )
+            u[:] = start
+            status, nit, phi, _ = bhm_newton(
                 u,
                 G_u,
                 6,
@@ -1627,56 +1711,22 @@ def tick(
                 models,
                 mu,
                 f_max,
-                scale,
-                CLOSURE_TOL * scale,
-                MAX_MARGIN,
-                S,
-                lam,
+                tol,
+                nit + 1,
+                budget,
+                False,
+                phi_value(u, models, mu, f_max),
+                K,
+                sol,
+                res,
                 g,
                 H,
-                h_t,
                 d,
                 trial,
-                Z,
-                Q,
-                Hz,
-                gz,
-                T,
             )
-            if found != OPTIMAL:
-                x[:] = math.nan
-                return (
-                    (INFEASIBLE if found == INFEASIBLE else found),
-                    nit,
-                    math.nan,
-                    math.nan,
-                    math.nan,
-                    cold,
-                )
-        u[:] = start
-        if not phi_test < math.inf:
-            phi_test = phi_value(u, models, mu, f_max)
-        status, nit, phi, _ = bhm_newton(
-            u,
-            G_u,
-            6,
-            wrench,
-            models,
-            mu,
-            f_max,
-            tol,
-            nit + 1,
-            max_iter,
-            False,
-            phi_test,
-            K,
-            sol,
-            res,
-            g,
-            H,
-            d,
-            trial,
-        )
+            if status == OPTIMAL or barrier or not barrier_start:
+                break
+            barrier, budget = True, nit + max_iter
     x_from_u(u, models, mu, mu_t, x)
     squared = 0.0
     for row in range(6):

@@ -2,12 +2,12 @@
 
 The kernel that :class:`grasp_forces.force_solver.ForceSolver` runs every tick, on the
 grasp's own G: warm-started from ``problem.warm_start`` (the infeasible-start Newton
-step of :func:`grasp_forces.bhm.newton.newton`), or from a strictly feasible point of
-the compiled barrier method, then the same Newton iterations as the Python loop
-(:func:`grasp_forces.kernels.bhm_newton`). Where the squeeze start does not exist the
-Python path's max-margin start is used. Anything but an optimum — no strict interior,
-a rank-deficient G, an iteration limit — is left to the Python path, which words the
-reason.
+step of :func:`grasp_forces.bhm.newton.newton`), else from the squeeze start or, where
+it does not exist, the strictly feasible point of the compiled barrier method (phase I,
+near the max-margin point), then the same Newton iterations as the Python loop
+(:func:`grasp_forces.kernels.bhm_newton`). Anything but an optimum — no strict interior
+(certified by the Python path's SOCP, which words the reason), a rank-deficient G, an
+iteration limit — is left to the Python path.
 """
 
 from __future__ import annotations
@@ -17,8 +17,6 @@ import math
 import numpy as np
 
 from grasp_forces import kernels as K
-from grasp_forces.bhm.grasp_data import grasp_data
-from grasp_forces.bhm.start import feasible_start
 from grasp_forces.problem import BackendResult, ForceProblem
 
 
@@ -52,7 +50,6 @@ class Scratch:
             6
         )  # writable copies: a read-only array would be another compiled signature
         self.buffer = np.zeros(K.tick_buffer_size(k))
-        self.workspace = K.Workspace(k, 6)
 
 
 _SCRATCH: dict[tuple[int, int], Scratch] = {}
@@ -88,39 +85,14 @@ def solve(problem: ForceProblem, tol: float, max_iter: int) -> BackendResult | N
         False,
         tol,
         max_iter,
-        False,
+        True,
         kernel.G,
         scratch.G_u,
         scratch.u,
         scratch.buffer,
     )
-    how = "warm" if not cold else "squeeze"
-    if status == K.RESTART:
-        # No squeeze: the Python path's max-margin start, then the same compiled Newton.
-        data = grasp_data(grasp)
-        start, how = feasible_start(problem, data, data.objective(None, None), wrench, warm=False)
-        if start is None:
-            return None
-        scratch.u[:] = start.reshape(-1)
-        phi_test = phi if warm else K.phi_value(scratch.u, kernel.models, kernel.mu, kernel.f_max)
-        status, nit, phi, _ = K.bhm_newton(
-            scratch.u,
-            scratch.G_u,
-            6,
-            wrench,
-            kernel.models,
-            kernel.mu,
-            kernel.f_max,
-            tol,
-            nit + 1,
-            max_iter,
-            False,
-            phi_test,
-            *scratch.workspace.newton(),
-        )
-        K.x_from_u(scratch.u, kernel.models, kernel.mu, kernel.mu_t, scratch.x)
     if status != K.OPTIMAL:
         return None
     result = BackendResult(scratch.x.copy(), "optimal", "compiled Newton", nit, fun=phi)
-    result.info["start"] = how
+    result.info["start"] = "warm" if not cold else "squeeze or phase I"
     return result

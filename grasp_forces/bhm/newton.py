@@ -35,11 +35,13 @@ def newton(
     """Damped Newton on Φ with G_u u = w_r from the interior point u.
 
     Each step solves the KKT system ``[[H, G_uᵀ], [G_u, 0]] [d; λ] = [−∇Φ; w_r − G_u u]``
-    (H block diagonal, closed form per contact) with one LAPACK call; the step length
+    (H block diagonal, closed form per contact) with one LAPACK call, its first block row
+    divided by the largest ∂²Φ/∂a² as in :func:`grasp_forces.kernels.kkt_direction`; the step length
     halves until P ≻ 0 and Armijo holds, an "error" once the move step·max|d| falls
-    below 1e-14 (1 + max|u|). Stops after a full step whose Newton decrement
-    λ² = −∇Φᵀd satisfies λ²/2 ≤ tol (1 + |Φ|); by quadratic convergence the returned
-    point is then far more accurate than tol (docs/bhm.md, "Scale").
+    below 1e-14 (1 + max|u|). Stops after a full step from an iterate u whose Newton
+    decrement λ² = −∇Φᵀd satisfies λ²/2 ≤ tol (1 + |Φ(u)|), Φ at that iterate whether or
+    not ``history`` is kept; by quadratic convergence the returned point is then far more
+    accurate than tol (docs/bhm.md, "Stopping rule" and "Scale").
 
     ``state`` is :func:`interior` of u. ``restart`` given: u is a warm start that need not
     satisfy G_u u = w_r (the previous tick's optimum). The first step is then the
@@ -59,19 +61,19 @@ def newton(
         values = np.array(g + (G_u.dot(u.reshape(-1)) - w_r).tolist() + H)
         rhs = values[:n_kkt]
         K = kkt_flat.copy()
-        K[h_index] = values[n_kkt:]
+        hessian = values[n_kkt:]
+        h = float(np.abs(hessian[::16]).max())  # the largest ∂²Φ/∂a², as the kernel
+        scale = 1.0 / h if h > 0.0 else 1.0
+        K[h_index] = hessian * scale
+        rhs[:size] *= scale
         # K is symmetric: its transpose is the same matrix, already in LAPACK's column order.
         _, _, solution, info = lapack.dgesv(K.reshape(n_kkt, n_kkt).T, rhs, overwrite_a=1)
         if info != 0:
             return data.result(
-                u,
-                obj.value_at(u, state),
-                "error",
-                f"singular KKT system (LAPACK info {info})",
-                iteration,
+                u, phi, "error", f"singular KKT system (LAPACK info {info})", iteration
             )
         d = solution[:size].reshape(struct.k, U_DIM)  # minus the Newton step
-        decrement = float(rhs[:size].dot(solution[:size]))
+        decrement = float(rhs[:size].dot(solution[:size])) / scale  # ∇Φᵀd, unscaled
         if (
             restart is not None
         ):  # the infeasible-start step: in full, or replaced by a feasible start
@@ -102,11 +104,10 @@ def newton(
                 step *= 0.5
                 if step * step_scale < MIN_STEP:
                     message = f"line search failed at Newton decrement {decrement:.3g}"
-                    return data.result(u, obj.value_at(u, state), "error", message, iteration)
+                    return data.result(u, phi, "error", message, iteration)
             converged = converged and step == 1.0
         u, state = trial, trial_state
-        if history is not None or converged:
-            phi = obj.value_at(u, state)
+        phi = obj.value_at(u, state)
         if history is not None:
             history["objective"].append(phi)
             history["decrement"].append(decrement)
@@ -116,6 +117,6 @@ def newton(
             return data.result(u, phi, "optimal", f"Newton decrement {decrement:.2e}", iteration)
         if time.perf_counter() > deadline:
             message = f"time limit reached after {iteration} Newton iterations (decrement {decrement:.2e})"
-            return data.result(u, obj.value_at(u, state), "time_limit", message, iteration)
+            return data.result(u, phi, "time_limit", message, iteration)
     message = f"no convergence in {max_iter} Newton iterations"
-    return data.result(u, obj.value_at(u, state), "max_iter", message, max_iter)
+    return data.result(u, phi, "max_iter", message, max_iter)

@@ -60,41 +60,56 @@ def squeeze_start(data: GraspData, obj: Objective, w_r: np.ndarray) -> np.ndarra
     return None if best is None else best[1]
 
 
+def force_unit(wrench: np.ndarray) -> float:
+    """The power of two nearest 1 + ‖w‖: the unit (N) the start's SOCPs are posed in.
+
+    Both are homogeneous in (x, t, w, f_max), so their answers in these units are exact
+    multiples of those in newtons, but Clarabel's tolerances are then relative to the
+    load: posed in newtons at 10⁸ N it ends inaccurate or reports a false "infeasible"."""
+    return math.ldexp(1.0, round(math.log2(1.0 + norm(wrench))))
+
+
+def _unit_problem(problem: ForceProblem, data: GraspData, w_r: np.ndarray, size: int):
+    """(F, cone rows shifted by t over ``size`` variables, [G_x 0], w_r/F) in units of F N."""
+    unit = force_unit(problem.wrench)
+    grasp = problem.grasp
+    if any(c.f_max is not None for c in grasp.contacts):  # only f_max carries newtons
+        grasp = grasp.derived(("scaled", 1.0, unit), lambda g: g.scaled(1.0, unit))
+    zero_A = np.hstack((data.G_x, np.zeros((data.rank, 1))))
+    return unit, cone_rows(grasp, size, shift=size - 1), zero_A, w_r / unit
+
+
 def margin_start(
     problem: ForceProblem, data: GraspData, w_r: np.ndarray
 ) -> tuple[np.ndarray | None, float]:
-    """(x, t): max t s.t. G x = w with every block of P(x) ⪰ t I (t ≤ 1 + ‖w‖), an SOCP.
+    """(x, t): max t s.t. G x = w with every block of P(x) ⪰ t I (t ≤ 1 + ‖w‖), an SOCP
+    posed in units of :func:`force_unit`.
 
     λ_min(P_i) = μ f_n − ‖(f_t, μ m_n/μ_t)‖ (f_n for FP), so the grasp's cone rows shifted
     by t (:func:`grasp_forces.conic.cone_rows` with ``shift``: the SOC rows
     (μ f_n − t, f_t, μ m_n/μ_t), f_n − t ≥ 0 and f_max − f_n − t ≥ 0) say P(x) ⪰ t I.
     """
-    grasp = problem.grasp
-    m = grasp.m
+    m = problem.grasp.m
     size = m + 1
+    unit, cones, zero_A, b_eq = _unit_problem(problem, data, w_r, size)
     cap = np.zeros((1, size))
     cap[0, -1] = 1.0
-    zero_A = np.hstack((data.G_x, np.zeros((data.rank, 1))))
-    A, b, cones = assemble(
-        size,
-        zero_A,
-        w_r,
-        cone_rows(grasp, size, shift=m),
-        nonneg_A=cap,
-        nonneg_b=[1.0 + norm(problem.wrench)],
+    A, b, cone_list = assemble(
+        size, zero_A, b_eq, cones, nonneg_A=cap, nonneg_b=[(1.0 + norm(problem.wrench)) / unit]
     )
     q = np.zeros(size)
     q[-1] = -1.0
-    result = solve_conic(None, q, A, b, cones)
+    result = solve_conic(None, q, A, b, cone_list)
     if result.status != "optimal":
         return None, -math.inf
-    return result.x[:m], float(result.x[-1])
+    return unit * result.x[:m], unit * float(result.x[-1])
 
 
 def balanced_start(
     problem: ForceProblem, data: GraspData, w_r: np.ndarray, margin: float
 ) -> np.ndarray | None:
-    """x: min tr P(x) s.t. G x = w, every block of P(x) ⪰ t I with t ≥ ``margin``, an SOCP.
+    """x: min tr P(x) s.t. G x = w, every block of P(x) ⪰ t I with t ≥ ``margin``, an SOCP
+    posed in units of :func:`force_unit`.
 
     The most-interior point of :func:`margin_start` can carry forces far larger than the
     optimum's (it buys the last bit of margin at any price in tr P), and the gradient flow
@@ -102,39 +117,44 @@ def balanced_start(
     fixed margin is near the optimum's scale. tr P_i = n_b a (:data:`TRACE_CONSTANTS`),
     a = μ f_n (f_n for FP).
     """
-    grasp = problem.grasp
-    m = grasp.m
+    m = problem.grasp.m
     size = m + 1
+    unit, cones, zero_A, b_eq = _unit_problem(problem, data, w_r, size)
     floor = np.zeros((1, size))
     floor[0, -1] = -1.0  # −t + s = −margin, s ≥ 0: t ≥ margin
-    zero_A = np.hstack((data.G_x, np.zeros((data.rank, 1))))
-    A, b, cones = assemble(
-        size, zero_A, w_r, cone_rows(grasp, size, shift=m), nonneg_A=floor, nonneg_b=[-margin]
+    A, b, cone_list = assemble(
+        size, zero_A, b_eq, cones, nonneg_A=floor, nonneg_b=[-margin / unit]
     )
     q = np.zeros(size)
     struct = data.struct
     for i, model in enumerate(struct.models):
         q[struct.perm[i, 0]] = TRACE_CONSTANTS[model][0] * struct.sigma[i, 0]
-    result = solve_conic(None, q, A, b, cones)
-    return result.x[:m] if result.status == "optimal" else None
+    result = solve_conic(None, q, A, b, cone_list)
+    return unit * result.x[:m] if result.status == "optimal" else None
 
 
 def feasible_start(
-    problem: ForceProblem, data: GraspData, obj: Objective, w_r: np.ndarray, warm: bool = True
+    problem: ForceProblem,
+    data: GraspData,
+    obj: Objective,
+    w_r: np.ndarray,
+    warm: bool = True,
+    squeeze: bool = True,
 ) -> tuple[np.ndarray | None, str]:
     """(u, how) with P(u) ≻ 0 and G_u u = w, or (None, reason) when none exists.
 
-    ``how`` is ``"warm"``, ``"squeeze"`` or ``"max-margin"``; the reason starts with
-    :data:`NO_INTERIOR` when the largest margin t* is below −threshold (a certificate that
-    no x is strictly inside, threshold = 1e-9 (1 + ‖w‖) the accuracy of the SOCP), with
-    :data:`THIN_INTERIOR` when |t*| is within it. ``warm=False`` skips the warm start.
+    ``how`` is ``"warm"``, ``"squeeze"``, ``"balanced"`` or ``"max-margin"``; the reason
+    starts with :data:`NO_INTERIOR` when the largest margin t* is below −threshold (a
+    certificate that no x is strictly inside, threshold = 1e-9 (1 + ‖w‖) the accuracy of
+    the SOCP), with :data:`THIN_INTERIOR` when |t*| is within it. ``warm=False`` skips the
+    warm start, ``squeeze=False`` the squeeze.
     """
     struct = data.struct
     if warm and problem.warm_start is not None:
         projected = data.project(struct.u_from_x(problem.warm_start), w_r)
         if interior(struct, projected, data.f_max_list) is not None:
             return projected, "warm"
-    squeezed = squeeze_start(data, obj, w_r)
+    squeezed = squeeze_start(data, obj, w_r) if squeeze else None
     if squeezed is not None:
         return squeezed, "squeeze"
     x, margin = margin_start(problem, data, w_r)

@@ -148,9 +148,18 @@ def solve_bhm_newton(
             return BackendResult(np.full(problem.grasp.m, np.nan), no_start_status(how), how)
         u, state = start, interior(data.struct, start, data.f_max_list)
     record = _history(obj, u, "decrement") if history else None
-    return _finish(
-        data,
-        newton(data, obj, u, state, w_r, tol, max_iter, record, restart, deadline),
-        how,
-        record,
-    )
+    result = newton(data, obj, u, state, w_r, tol, max_iter, record, restart, deadline)
+    if how == "squeeze" and result.status in ("max_iter", "error"):
+        # Newton can crawl from a squeeze start deep in a narrow valley (docs/bhm.md, "Feasible
+        # start"): once more from the SOCP's start, with a budget of its own, as the kernel does.
+        start, how = feasible_start(problem, data, obj, w_r, warm=False, squeeze=False)
+        if start is None:
+            return BackendResult(np.full(problem.grasp.m, np.nan), no_start_status(how), how)
+        state = interior(data.struct, start, data.f_max_list)
+        if record is not None:  # the history goes on from the new start
+            for key, values in _history(obj, start, "decrement").items():
+                record[key] += values
+        first = result.nit
+        result = newton(data, obj, start, state, w_r, tol, max_iter, record, None, deadline)
+        result.nit += first
+    return _finish(data, result, how, record)

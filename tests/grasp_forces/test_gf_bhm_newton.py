@@ -1,0 +1,158 @@
+"""``bhm-newton`` on fresh grasps: the compiled path against independent references.
+
+References: the SDP of Φ solved by Clarabel through cvxpy (the optimum, Φ being strictly
+convex), ``socp``'s verdict on the same problem (feasibility of strictly interior forces:
+random grasps with a feasible load have a strict interior), and the Python Newton loop
+(``history=True`` runs it) for the stopping rule and the iterates.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from grasp_forces import Grasp, solve
+from grasp_forces import kernels as K
+from grasp_forces.bhm.compiled import KernelData
+
+WRENCH = np.array([0.3, -0.2, 9.81, 0.01, -0.02, 0.005])
+LOADS = (1e-6, 1e-2, 1.0, 1e2, 1e4, 1e8, 1e9)
+
+
+def _directions(rng, k):
+    d = rng.normal(size=(k, 3))
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _grasp(rng, k, model, f_max=None):
+    """Contacts on a 5 cm ball; FP normals tilted off the centre (else every torque is 0)."""
+    d = _directions(rng, k)
+    normals = -d
+    if model == "fp":
+        normals = normals + 0.6 * rng.normal(size=normals.shape)
+    return Grasp.from_arrays(
+        0.05 * d,
+        normals,
+        mu=0.8,
+        model=model,
+        torsional_mu=0.005 if model == "sf" else None,
+        f_max=f_max,
+    )
+
+
+def _squeeze_exists(grasp, wrench):
+    """Whether the kernel's quick start exists (else the fresh solve starts from phase I)."""
+    kernel = KernelData(grasp)
+    size = K.U * len(grasp.contacts)
+    G_u = np.zeros((6, size))
+    K.u_columns(kernel.G, kernel.models, kernel.mu, kernel.mu_t, G_u)
+    S, lam, res = np.zeros((7, 7)), np.zeros(7), np.zeros(7)
+    start, c, trial = np.zeros(size), np.zeros(size), np.zeros(size)
+    w = np.array(wrench, dtype=float)
+    return K.squeeze_start(start, G_u, 6, w, kernel.models, kernel.mu, kernel.f_max, S, lam, res, c, trial)
+
+
+def _sdp_phi(grasp, wrench):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return solve(grasp, wrench, "sdp", "bhm", tol=1e-10, max_iter=500)
+
+
+@pytest.mark.parametrize(("model", "k"), [("pcwf", 3), ("pcwf", 6), ("sf", 3), ("sf", 4)])
+def test_fresh_solve_reaches_the_sdp_optimum_from_either_start(model, k):
+    """Φ of a fresh compiled solve equals the SDP's optimum to 1e-8, on grasps whose start is the
+    squeeze and on grasps where it is phase I (both kinds must occur)."""
+    rng = np.random.default_rng([7, k, len(model)])
+    seen = {True: 0, False: 0}
+    for _ in range(40):
+        f_max = [25.0 if rng.uniform() < 0.3 else None for _ in range(k)]
+        grasp = _grasp(rng, k, model, f_max)
+        wrench = WRENCH + rng.normal(size=6) * [2, 2, 2, 0.05, 0.05, 0.05]
+        sol = solve(grasp, wrench, "bhm-newton")
+        if not sol.success:
+            continue
+        squeeze = bool(_squeeze_exists(grasp, wrench))
+        if seen[squeeze] >= 3:
+            continue
+        assert sol.info["start"] == "squeeze or phase I"  # the compiled path
+        reference = _sdp_phi(grasp, wrench)
+        if not reference.success:
+            continue  # Clarabel's SDP ends inaccurate on a few soft-finger grasps
+        assert sol.fun == pytest.approx(reference.fun, rel=1e-8), squeeze
+        seen[squeeze] += 1
+        if min(seen.values()) >= 3:
+            break
+    assert min(seen.values()) >= 1, seen
+
+
+@pytest.mark.parametrize(("model", "k"), [("pcwf", 3), ("pcwf", 4), ("sf", 3), ("sf", 4), ("fp", 7)])
+def test_verdict_is_socps_at_every_scale(model, k):
+    """Same status as socp from 1 µN to 1 GN, with limits on some contacts (loose: feasible;
+    tight: infeasible) and without; every "optimal" passes solve()'s acceptance check."""
+    rng = np.random.default_rng([11, k, len(model)])
+    decided = {"optimal": 0, "infeasible": 0}
+    for _ in range(4):
+        d = _directions(rng, k)
+        normals = -d + (0.6 * rng.normal(size=(k, 3)) if model == "fp" else 0.0)
+        limited = rng.uniform(size=k) < 0.4
+        limited[0] = True
+        for load in LOADS:
+            wrench = load * WRENCH / np.linalg.norm(WRENCH)
+            for factor in (None, 10.0, 1e-3):
+                grasp = Grasp.from_arrays(
+                    0.05 * d,
+                    normals,
+                    mu=0.8,
+                    model=model,
+                    torsional_mu=0.005 if model == "sf" else None,
+                    f_max=[factor * load if factor and limited[i] else None for i in range(k)],
+                )
+                reference = solve(grasp, wrench, "socp")
+                sol = solve(grasp, wrench, "bhm-newton")
+                assert sol.status == reference.status, (load, factor, sol.message)
+                if sol.status in decided:
+                    decided[sol.status] += 1
+    assert decided["optimal"] > 0 and decided["infeasible"] > 0
+
+
+def test_slow_squeeze_start_falls_back_to_the_margin_start():
+    """A soft-finger grasp at 10 kN whose squeeze start lies deep in a narrow valley: Newton
+    from it needs ~100 iterations; both paths then restart from the margin start and agree."""
+    rng = np.random.default_rng(44)
+    d = rng.normal(size=(15, 4, 3))
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    grasp = Grasp.from_arrays(0.05 * d[3], -d[3], mu=0.8, model="sf", torsional_mu=0.005)
+    wrench = 1e4 * WRENCH / np.linalg.norm(WRENCH)
+    assert _squeeze_exists(grasp, wrench)
+    compiled = solve(grasp, wrench, "bhm-newton")
+    python = solve(grasp, wrench, "bhm-newton", history=True)
+    assert compiled.success and python.success
+    assert python.nit > 50  # the first 50 from the squeeze start, then the margin start's
+    assert compiled.fun == pytest.approx(python.fun, rel=1e-12)
+    assert compiled.fun == pytest.approx(_sdp_phi(grasp, wrench).fun, rel=1e-8)
+
+
+@pytest.mark.parametrize("model", ["pcwf", "sf"])
+def test_one_stopping_rule_with_or_without_history(model):
+    """The Python loop stops at the first full step from an iterate u with λ²/2 ≤ tol (1 + Φ(u)),
+    Φ at u (not at the start), and the compiled loop (no history) stops at the same iterate."""
+    rng = np.random.default_rng(len(model))
+    checked = 0
+    for _ in range(10):
+        grasp = _grasp(rng, 4, model)
+        wrench = WRENCH + rng.normal(size=6) * [2, 2, 2, 0.05, 0.05, 0.05]
+        if not _squeeze_exists(grasp, wrench):
+            continue  # the Python path's start is then the SOCP's, not phase I's
+        tol = 1e-8
+        python = solve(grasp, wrench, "bhm-newton", tol=tol, history=True)
+        compiled = solve(grasp, wrench, "bhm-newton", tol=tol)
+        assert python.success and compiled.success
+        h = python.info["history"]
+        phi, decrement, step = h["objective"], h["decrement"], h["step"]
+        for j in range(1, len(phi) - 1):
+            assert not (0.5 * decrement[j] <= tol * (1 + phi[j - 1]) and step[j] == 1.0), j
+        assert 0.5 * decrement[-1] <= tol * (1 + phi[-2]) and step[-1] == 1.0
+        assert compiled.nit == python.nit
+        np.testing.assert_allclose(compiled.x, python.x, rtol=0, atol=1e-12 * np.abs(python.x).max())
+        checked += 1
+    assert checked > 0
