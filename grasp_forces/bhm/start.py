@@ -122,9 +122,7 @@ def balanced_start(
     unit, cones, zero_A, b_eq = _unit_problem(problem, data, w_r, size)
     floor = np.zeros((1, size))
     floor[0, -1] = -1.0  # −t + s = −margin, s ≥ 0: t ≥ margin
-    A, b, cone_list = assemble(
-        size, zero_A, b_eq, cones, nonneg_A=floor, nonneg_b=[-margin / unit]
-    )
+    A, b, cone_list = assemble(size, zero_A, b_eq, cones, nonneg_A=floor, nonneg_b=[-margin / unit])
     q = np.zeros(size)
     struct = data.struct
     for i, model in enumerate(struct.models):

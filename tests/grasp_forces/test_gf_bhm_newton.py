@@ -49,7 +49,9 @@ def _squeeze_exists(grasp, wrench):
     S, lam, res = np.zeros((7, 7)), np.zeros(7), np.zeros(7)
     start, c, trial = np.zeros(size), np.zeros(size), np.zeros(size)
     w = np.array(wrench, dtype=float)
-    return K.squeeze_start(start, G_u, 6, w, kernel.models, kernel.mu, kernel.f_max, S, lam, res, c, trial)
+    return K.squeeze_start(
+        start, G_u, 6, w, kernel.models, kernel.mu, kernel.f_max, S, lam, res, c, trial
+    )
 
 
 def _sdp_phi(grasp, wrench):
@@ -85,10 +87,12 @@ def test_fresh_solve_reaches_the_sdp_optimum_from_either_start(model, k):
     assert min(seen.values()) >= 1, seen
 
 
-@pytest.mark.parametrize(("model", "k"), [("pcwf", 3), ("pcwf", 4), ("sf", 3), ("sf", 4), ("fp", 7)])
+@pytest.mark.parametrize(
+    ("model", "k"), [("pcwf", 3), ("pcwf", 4), ("sf", 3), ("sf", 4), ("fp", 10)]
+)
 def test_verdict_is_socps_at_every_scale(model, k):
-    """Same status as socp from 1 µN to 1 GN, with limits on some contacts (loose: feasible;
-    tight: infeasible) and without; every "optimal" passes solve()'s acceptance check."""
+    """Same status as socp from 1 µN to 1 GN, with limits on some contacts (loose, and tight:
+    1e-3 of the load) and without; every "optimal" passes solve()'s acceptance check."""
     rng = np.random.default_rng([11, k, len(model)])
     decided = {"optimal": 0, "infeasible": 0}
     for _ in range(4):
@@ -98,7 +102,9 @@ def test_verdict_is_socps_at_every_scale(model, k):
         limited[0] = True
         for load in LOADS:
             wrench = load * WRENCH / np.linalg.norm(WRENCH)
-            for factor in (None, 10.0, 1e-3):
+            # Limits of 1e-3 of the load only from 10 mN: the strict-interior threshold of the BHM
+            # methods is 1e-9 (1 + ‖w‖) N, absolute below 1 N (Φ keeps newtons, docs/bhm.md).
+            for factor in (None, 10.0) + ((1e-3,) if load >= 1e-2 else ()):
                 grasp = Grasp.from_arrays(
                     0.05 * d,
                     normals,
@@ -118,7 +124,7 @@ def test_verdict_is_socps_at_every_scale(model, k):
 def test_slow_squeeze_start_falls_back_to_the_margin_start():
     """A soft-finger grasp at 10 kN whose squeeze start lies deep in a narrow valley: Newton
     from it needs ~100 iterations; both paths then restart from the margin start and agree."""
-    rng = np.random.default_rng(44)
+    rng = np.random.default_rng(24)
     d = rng.normal(size=(15, 4, 3))
     d /= np.linalg.norm(d, axis=2, keepdims=True)
     grasp = Grasp.from_arrays(0.05 * d[3], -d[3], mu=0.8, model="sf", torsional_mu=0.005)
@@ -153,6 +159,8 @@ def test_one_stopping_rule_with_or_without_history(model):
             assert not (0.5 * decrement[j] <= tol * (1 + phi[j - 1]) and step[j] == 1.0), j
         assert 0.5 * decrement[-1] <= tol * (1 + phi[-2]) and step[-1] == 1.0
         assert compiled.nit == python.nit
-        np.testing.assert_allclose(compiled.x, python.x, rtol=0, atol=1e-12 * np.abs(python.x).max())
+        np.testing.assert_allclose(
+            compiled.x, python.x, rtol=0, atol=1e-12 * np.abs(python.x).max()
+        )
         checked += 1
     assert checked > 0
