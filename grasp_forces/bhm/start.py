@@ -17,6 +17,7 @@ from grasp_forces.bhm.objective import Objective, interior
 from grasp_forces.bhm.structure import TRACE_CONSTANTS, U_DIM
 from grasp_forces.conic import assemble, cone_rows, solve_conic
 from grasp_forces.problem import ForceProblem
+from grasp_forces.scaling import FORCE_BAND
 from grasp_forces.validation import norm
 
 #: The message of every "infeasible" verdict of the BHM methods begins with this.
@@ -61,12 +62,14 @@ def squeeze_start(data: GraspData, obj: Objective, w_r: np.ndarray) -> np.ndarra
 
 
 def force_unit(wrench: np.ndarray) -> float:
-    """The power of two nearest 1 + ‖w‖: the unit (N) the start's SOCPs are posed in.
+    """The unit (N) the start's SOCPs are posed in: the power of two nearest 1 + ‖w‖, or 1
+    where that lies in :data:`grasp_forces.scaling.FORCE_BAND` (the band solved as given).
 
-    Both are homogeneous in (x, t, w, f_max), so their answers in these units are exact
+    Both SOCPs are homogeneous in (x, t, w, f_max), so their answers in these units are exact
     multiples of those in newtons, but Clarabel's tolerances are then relative to the
     load: posed in newtons at 10⁸ N it ends inaccurate or reports a false "infeasible"."""
-    return math.ldexp(1.0, round(math.log2(1.0 + norm(wrench))))
+    exponent = round(math.log2(1.0 + norm(wrench)))
+    return 1.0 if FORCE_BAND[0] <= exponent <= FORCE_BAND[1] else math.ldexp(1.0, exponent)
 
 
 def _unit_problem(problem: ForceProblem, data: GraspData, w_r: np.ndarray, size: int):
