@@ -1321,29 +1321,7 @@ def squeeze_start(start, A, r, w, models, mu, f_max, S, lam, res, c, trial):
         c[U * j] += mu_a(models[j], mu[j])
     if not min_slack(c, 0.0, models, mu, np.full(k, math.inf), math.inf) > 0.0:
         return False
-    largest_p, largest_c = 0.0, 0.0
-    for index in range(size):
-        largest_p = max(largest_p, abs(start[index]))
-        largest_c = max(largest_c, abs(c[index]))
-    scale = 1e-3 * (1.0 + largest_p) / largest_c
-    best = math.inf
-    best_scale = 0.0
-    for _ in range(80):
-        for index in range(size):
-            trial[index] = start[index] + scale * c[index]
-        phi = phi_value(trial, models, mu, f_max)
-        if best < math.inf and not phi < best:
-            break
-        if phi < math.inf:
-            best, best_scale = phi, scale
-        elif best < math.inf:
-            break
-        scale *= 2.0
-    if best == math.inf:
-        return False
-    for index in range(size):
-        start[index] += best_scale * c[index]
-    return True
+    return squeeze_along(start, c, models, mu, f_max, trial)
 
 
 # --- the per-tick solve (grasp_forces.force_solver) ---------------------------------------
@@ -1477,8 +1455,10 @@ def tick(
     ``warm``: start from x (infeasible-start Newton step); otherwise, or when that step leaves
     the cones, from the warm start projected onto G x = w or the squeeze start, or else
     (``barrier_start``; otherwise the kernel stops with RESTART, Φ of the warm start in place
-    of Φ, for the caller's start) from the barrier method's strictly feasible point
-    (:func:`_phase_one`), also where Newton fails from the quick start. Phase I's INFEASIBLE
+    of Φ, for the caller's start) from the least-Σ f_n point with a margin, reached from the
+    squeeze along an internal force inside the cones (:func:`interior_squeeze`) or from the
+    barrier method's strictly feasible point (:func:`_phase_one`), also where Newton fails
+    from the quick start (docs/bhm.md, "Feasible start"). Phase I's INFEASIBLE
     (t* ≤ 1e-9 (1 + ‖w‖) proven) and MAX_ITER come back as the status. Writes x, G, G_u, u (and
     frames). Returns (status, iterations, Φ, ‖Gx − w‖, cone margin, cold start used); status
     ERROR with NaN Φ when G is not certified full rank on a cold start (the caller falls back).
@@ -1628,12 +1608,15 @@ def tick(
         if not quick and not barrier_start:
             return RESTART, nit, phi_test, math.nan, math.nan, cold
         # Newton from the quick start; where there is none, or Newton fails from it (a start deep in
-        # a narrow valley, docs/bhm.md "Feasible start"), from the barrier method's start with a
-        # budget of its own.
+        # a narrow valley, docs/bhm.md "Feasible start"), from the balanced start with a budget of
+        # its own, reached from a strictly feasible point: the squeeze along an internal force found
+        # by alternating projections, else phase I.
         barrier = not quick
         budget = max_iter
         while True:
-            if barrier:
+            if barrier and not interior_squeeze(
+                start, G_u, 6, wrench, models, mu, f_max, S, lam, res, d, trial
+            ):
                 scale = 1.0 + math.sqrt(
                     wrench[0] ** 2
                     + wrench[1] ** 2
@@ -1670,9 +1653,11 @@ def tick(
                 if found != OPTIMAL:
                     x[:] = math.nan
                     return found, nit, math.nan, math.nan, math.nan, cold
-                # Phase I's point squeezes hard (its Σ f_n bound is loose); the least Σ f_n with a
-                # margin of min(t, 1 N)/2 (the Python path's balanced start) is near the optimum's
-                # scale. Every iterate stays strictly inside, whatever the status.
+            if barrier:
+                # Both points squeeze hard (phase I's Σ f_n bound is loose, the squeeze's internal
+                # force may be barely inside); the least Σ f_n with a margin of min(t, 1 N)/2 (the
+                # Python path's balanced start) is near the optimum's scale. Every iterate stays
+                # strictly inside, whatever the status.
                 shift = 0.5 * min(min_slack(start, 0.0, models, mu, f_max, math.inf), 1.0)
                 barrier_solve(
                     start,
@@ -1735,3 +1720,110 @@ def tick(
             s += G[row, c] * x[c]
         squared += s * s
     return status, nit, phi, math.sqrt(squared), cone_margin(x, models, mu, mu_t, f_max), cold
+
+
+#: Alternating projections of :func:`interior_squeeze`, and the shrunken cones they project onto:
+#: ‖v‖ ≤ a/SHRINK, and f_n ≥ 1/(SHRINK k) for a frictionless contact (Σ a/μ_a = 1).
+SQUEEZE_ROUNDS, SHRINK = 100, 1.05
+
+
+@njit(cache=True)
+def interior_squeeze(start, A, r, w, models, mu, f_max, S, lam, res, c, trial):
+    """start ← u_p + s c with c an internal force (A c = 0) strictly inside every cone: the
+    squeeze of :func:`squeeze_start` where the projected normal pushes are not inside.
+
+    From those pushes, c alternates between null(A) and cones shrunk by :data:`SHRINK`
+    (closed-form projections, c rescaled to Σ a/μ_a = 1 after each), at most
+    :data:`SQUEEZE_ROUNDS` times, until c lies in the shrunken cones; strictly inside the
+    cones is required at the end; then :func:`squeeze_along`. False when no such c turns
+    up (the caller's phase I then decides), or no s gives P ≻ 0 (f_max)."""
+    size = start.shape[0]
+    k = models.shape[0]
+    if not least_norm(A, r, w, S, lam, start):
+        return False
+    for index in range(size):
+        c[index] = 0.0
+    for j in range(k):
+        c[U * j] = mu_a(models[j], mu[j])
+    inside = False
+    for round_ in range(SQUEEZE_ROUNDS + 1):
+        # onto null(A): c − Aᵀ(AAᵀ)⁻¹ A c
+        for i in range(r):
+            s = 0.0
+            for index in range(size):
+                s += A[i, index] * c[index]
+            res[i] = s
+        if not least_norm(A, r, res, S, lam, trial):
+            return False
+        total = 0.0
+        for index in range(size):
+            c[index] -= trial[index]
+        for j in range(k):
+            total += c[U * j] / mu_a(models[j], mu[j])
+        if not total > 0.0:
+            return False
+        for index in range(size):
+            c[index] /= total
+        # Inside the cones will do; inside the shrunken ones (where the projections converge when
+        # they meet null(A)) is better, a start with some margin.
+        inside = deep = True
+        for j in range(k):
+            b = U * j
+            norm_v = math.sqrt(c[b + 1] ** 2 + c[b + 2] ** 2 + c[b + 3] ** 2)
+            inside = inside and c[b] > norm_v
+            deep = deep and c[b] >= SHRINK * norm_v
+        if deep or round_ == SQUEEZE_ROUNDS:
+            break
+        alpha = 1.0 / SHRINK
+        for j in range(k):
+            # onto the shrunken cone: the Euclidean projection onto ‖v‖ ≤ α a
+            b = U * j
+            a = c[b]
+            if models[j] == FP:
+                c[b] = max(a, 1.0 / (SHRINK * k))
+                continue
+            norm_v = math.sqrt(c[b + 1] ** 2 + c[b + 2] ** 2 + c[b + 3] ** 2)
+            if norm_v <= alpha * a:
+                continue
+            if alpha * norm_v <= -a:
+                c[b] = c[b + 1] = c[b + 2] = c[b + 3] = 0.0
+                continue
+            a_new = (a + alpha * norm_v) / (1.0 + alpha * alpha)
+            ratio = alpha * a_new / norm_v
+            c[b] = a_new
+            for l in range(1, U):
+                c[b + l] *= ratio
+    if not inside:
+        return False
+    return squeeze_along(start, c, models, mu, f_max, trial)
+
+
+@njit(cache=True)
+def squeeze_along(start, c, models, mu, f_max, trial):
+    """start ← start + s c: s from 1e-3 (1 + max|start|)/max|c| doubling until P ≻ 0, then
+    while Φ decreases (within a factor 2 of the best point on the line); False when no s
+    of the 80 gives P ≻ 0."""
+    size = start.shape[0]
+    largest_p, largest_c = 0.0, 0.0
+    for index in range(size):
+        largest_p = max(largest_p, abs(start[index]))
+        largest_c = max(largest_c, abs(c[index]))
+    scale = 1e-3 * (1.0 + largest_p) / largest_c
+    best = math.inf
+    best_scale = 0.0
+    for _ in range(80):
+        for index in range(size):
+            trial[index] = start[index] + scale * c[index]
+        phi = phi_value(trial, models, mu, f_max)
+        if best < math.inf and not phi < best:
+            break
+        if phi < math.inf:
+            best, best_scale = phi, scale
+        elif best < math.inf:
+            break
+        scale *= 2.0
+    if best == math.inf:
+        return False
+    for index in range(size):
+        start[index] += best_scale * c[index]
+    return True

@@ -164,3 +164,23 @@ def test_one_stopping_rule_with_or_without_history(model):
         )
         checked += 1
     assert checked > 0
+
+
+@pytest.mark.parametrize("load", [1e4, 1e8])
+def test_large_loads_with_limits_agree_with_socp(load):
+    """40 four-contact PCWF grasps, a limit of 10× the load on some contacts: bhm-newton's
+    verdict is socp's on every one (the grasps of tests/benchmarks/test_batch.py)."""
+    rng = np.random.default_rng(5)
+    wrench = load * WRENCH / np.linalg.norm(WRENCH)
+    d = rng.normal(size=(40, 4, 3))
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    limits = np.where(rng.uniform(size=(40, 4)) < 0.3, 10.0 * load, np.inf)
+    solved = 0
+    for n in range(40):
+        grasp = Grasp.from_arrays(
+            0.05 * d[n], -d[n], mu=0.8, f_max=[None if np.isinf(f) else f for f in limits[n]]
+        )
+        sol = solve(grasp, wrench, "bhm-newton")
+        assert sol.status == solve(grasp, wrench, "socp").status, (n, sol.message)
+        solved += sol.success
+    assert solved > 0
