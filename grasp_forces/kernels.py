@@ -1724,7 +1724,7 @@ def tick(
 
 #: Alternating projections of :func:`interior_squeeze`, and the shrunken cones they project onto:
 #: ‖v‖ ≤ a/SHRINK, and f_n ≥ 1/(SHRINK k) for a frictionless contact (Σ a/μ_a = 1).
-SQUEEZE_ROUNDS, SHRINK = 100, 1.05
+SQUEEZE_ROUNDS, SHRINK = 300, 1.01
 
 
 @njit(cache=True)
