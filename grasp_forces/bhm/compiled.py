@@ -95,5 +95,5 @@ def solve(problem: ForceProblem, tol: float, max_iter: int) -> BackendResult | N
     if status != K.OPTIMAL:
         return None
     result = BackendResult(scratch.x.copy(), "optimal", "compiled Newton", nit, fun=phi)
-    result.info["start"] = "warm" if not cold else "squeeze or phase I"
+    result.info["start"] = "warm" if not cold else "compiled cold start"
     return result

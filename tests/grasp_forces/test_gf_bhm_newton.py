@@ -76,7 +76,7 @@ def test_fresh_solve_reaches_the_sdp_optimum_from_either_start(model, k):
         squeeze = bool(_squeeze_exists(grasp, wrench))
         if seen[squeeze] >= 3:
             continue
-        assert sol.info["start"] == "squeeze or phase I"  # the compiled path
+        assert sol.info["start"] == "compiled cold start"
         reference = _sdp_phi(grasp, wrench)
         if not reference.success:
             continue  # Clarabel's SDP ends inaccurate on a few soft-finger grasps
