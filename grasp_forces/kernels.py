@@ -21,6 +21,7 @@ from numba import njit
 
 from grasp_forces.grasp import CERTIFY_RTOL, RANK_RTOL
 from grasp_forces.problem import CHECK_TOL
+from grasp_forces.scaling import FORCE_BAND
 
 #: Model codes of the kernels, and the contact models they stand for.
 FP, PCWF, SF = 0, 1, 2
@@ -1459,7 +1460,7 @@ def tick(
     squeeze along an internal force inside the cones (:func:`interior_squeeze`) or from the
     barrier method's strictly feasible point (:func:`_phase_one`), also where Newton fails
     from the quick start (docs/bhm.md, "Feasible start"). Phase I's INFEASIBLE
-    (t* ≤ 1e-9 (1 + ‖w‖) proven) and MAX_ITER come back as the status. Writes x, G, G_u, u (and
+    (t* ≤ 1e-9 :func:`load_scale` proven) and MAX_ITER come back as the status. Writes x, G, G_u, u (and
     frames). Returns (status, iterations, Φ, ‖Gx − w‖, cone margin, cold start used); status
     ERROR with NaN Φ when G is not certified full rank on a cold start (the caller falls back).
     """
@@ -1617,14 +1618,7 @@ def tick(
             if barrier and not interior_squeeze(
                 start, G_u, 6, wrench, models, mu, f_max, S, lam, res, d, trial
             ):
-                scale = 1.0 + math.sqrt(
-                    wrench[0] ** 2
-                    + wrench[1] ** 2
-                    + wrench[2] ** 2
-                    + wrench[3] ** 2
-                    + wrench[4] ** 2
-                    + wrench[5] ** 2
-                )
+                scale = load_scale(wrench)
                 found = _phase_one(
                     start,
                     u,
@@ -1827,3 +1821,20 @@ def squeeze_along(start, c, models, mu, f_max, trial):
     for index in range(size):
         start[index] += best_scale * c[index]
     return True
+
+
+#: Exponents of the force unit within which the unit is 1 N (grasp_forces.scaling.FORCE_BAND).
+BAND_LOW, BAND_HIGH = FORCE_BAND
+
+
+@njit(cache=True)
+def load_scale(wrench):
+    """:func:`grasp_forces.bhm.start.load_scale` compiled: F + ‖w‖, F the power of two nearest
+    ‖w‖ (1 N inside the band solved as given, or at w = 0)."""
+    size = 0.0
+    for row in range(6):
+        size += wrench[row] * wrench[row]
+    size = math.sqrt(size)
+    exponent = math.floor(math.log2(size) + 0.5) if size > 0.0 else 0.0
+    unit = 1.0 if BAND_LOW <= exponent <= BAND_HIGH else 2.0**exponent
+    return unit + size

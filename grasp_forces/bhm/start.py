@@ -62,14 +62,22 @@ def squeeze_start(data: GraspData, obj: Objective, w_r: np.ndarray) -> np.ndarra
 
 
 def force_unit(wrench: np.ndarray) -> float:
-    """The unit (N) the start's SOCPs are posed in: the power of two nearest 1 + ‖w‖, or 1
-    where that lies in :data:`grasp_forces.scaling.FORCE_BAND` (the band solved as given).
+    """The unit (N) the start's SOCPs are posed in: the power of two nearest ‖w‖, or 1 where
+    its exponent lies in :data:`grasp_forces.scaling.FORCE_BAND` (the band solved as given)
+    or w = 0.
 
     Both SOCPs are homogeneous in (x, t, w, f_max), so their answers in these units are exact
     multiples of those in newtons, but Clarabel's tolerances are then relative to the
     load: posed in newtons at 10⁸ N it ends inaccurate or reports a false "infeasible"."""
-    exponent = round(math.log2(1.0 + norm(wrench)))
+    size = norm(wrench)
+    exponent = math.floor(math.log2(size) + 0.5) if size > 0.0 else 0
     return 1.0 if FORCE_BAND[0] <= exponent <= FORCE_BAND[1] else math.ldexp(1.0, exponent)
+
+
+def load_scale(wrench: np.ndarray) -> float:
+    """F + ‖w‖ (F = :func:`force_unit`): 1 + ‖w‖ N in the band, ≈ 2‖w‖ outside it. The margin
+    cap and, times 1e-9, the strict-interior threshold, so both scale with the load."""
+    return force_unit(wrench) + norm(wrench)
 
 
 def _unit_problem(problem: ForceProblem, data: GraspData, w_r: np.ndarray, size: int):
@@ -85,7 +93,7 @@ def _unit_problem(problem: ForceProblem, data: GraspData, w_r: np.ndarray, size:
 def margin_start(
     problem: ForceProblem, data: GraspData, w_r: np.ndarray
 ) -> tuple[np.ndarray | None, float]:
-    """(x, t): max t s.t. G x = w with every block of P(x) ⪰ t I (t ≤ 1 + ‖w‖), an SOCP
+    """(x, t): max t s.t. G x = w with every block of P(x) ⪰ t I (t ≤ :func:`load_scale`), an SOCP
     posed in units of :func:`force_unit`.
 
     λ_min(P_i) = μ f_n − ‖(f_t, μ m_n/μ_t)‖ (f_n for FP), so the grasp's cone rows shifted
@@ -98,7 +106,7 @@ def margin_start(
     cap = np.zeros((1, size))
     cap[0, -1] = 1.0
     A, b, cone_list = assemble(
-        size, zero_A, b_eq, cones, nonneg_A=cap, nonneg_b=[(1.0 + norm(problem.wrench)) / unit]
+        size, zero_A, b_eq, cones, nonneg_A=cap, nonneg_b=[load_scale(problem.wrench) / unit]
     )
     q = np.zeros(size)
     q[-1] = -1.0
@@ -146,7 +154,7 @@ def feasible_start(
 
     ``how`` is ``"warm"``, ``"squeeze"``, ``"balanced"`` or ``"max-margin"``; the reason
     starts with :data:`NO_INTERIOR` when the largest margin t* is below −threshold (a
-    certificate that no x is strictly inside, threshold = 1e-9 (1 + ‖w‖) the accuracy of
+    certificate that no x is strictly inside, threshold = 1e-9 :func:`load_scale` the accuracy of
     the SOCP), with :data:`THIN_INTERIOR` when |t*| is within it. ``warm=False`` skips the
     warm start, ``squeeze=False`` the squeeze.
     """
@@ -159,7 +167,7 @@ def feasible_start(
     if squeezed is not None:
         return squeezed, "squeeze"
     x, margin = margin_start(problem, data, w_r)
-    threshold = 1e-9 * (1.0 + norm(problem.wrench))
+    threshold = 1e-9 * load_scale(problem.wrench)
     if x is not None and margin > threshold:
         for candidate, how in (
             (balanced_start(problem, data, w_r, 0.5 * min(margin, 1.0)), "balanced"),

@@ -102,9 +102,7 @@ def test_verdict_is_socps_at_every_scale(model, k):
         limited[0] = True
         for load in LOADS:
             wrench = load * WRENCH / np.linalg.norm(WRENCH)
-            # Limits of 1e-3 of the load only from 10 mN: the strict-interior threshold of the BHM
-            # methods is 1e-9 (1 + ‖w‖) N, absolute below 1 N (Φ keeps newtons, docs/bhm.md).
-            for factor in (None, 10.0) + ((1e-3,) if load >= 1e-2 else ()):
+            for factor in (None, 10.0, 1e-3):
                 grasp = Grasp.from_arrays(
                     0.05 * d,
                     normals,
