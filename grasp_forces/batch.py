@@ -31,6 +31,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from grasp_forces import batch_kernels as BK
 from grasp_forces import kernels as K
 from grasp_forces.contact import MODELS
 
@@ -195,14 +196,13 @@ def evaluate(
         W[:] = w
     m = int(K.X_DIMS[models].sum())
     rank = np.zeros(n, dtype=np.int64)
-    margin = np.zeros(n)
-    G = np.zeros((n, 6, m))
+    margin, sigma_min = np.zeros(n), np.zeros(n)
     shape = (n, m) if forces else (0, m)
     bhm_x, mn_x = np.zeros(shape), np.zeros(shape)
     codes = np.zeros((2, shape[0]), dtype=np.int64)
     bhm_iterations = np.zeros(shape[0], dtype=np.int64)
     bhm_phi, mn_value = np.zeros(shape[0]), np.zeros(shape[0])
-    K.evaluate_batch(
+    BK.evaluate_batch(
         P,
         N,
         models,
@@ -214,7 +214,7 @@ def evaluate(
         forces and min_normal,
         rank,
         margin,
-        G,
+        sigma_min,
         bhm_x,
         codes[0],
         bhm_iterations,
@@ -257,15 +257,7 @@ def evaluate(
             method="socp",
             objective="min_normal",
         )
-    sigma_min = np.zeros(n)
-    full = rank == 6
-    if full.any():
-        distance = np.sqrt(np.einsum("nij,nij->ni", P, P)).max(axis=1)
-        scale = np.where(distance > 0.0, distance, 1.0)
-        Gs = G[full].copy()
-        Gs[:, 3:, :] /= scale[full, None, None]
-        sigma_min[full] = np.linalg.svd(Gs, compute_uv=False)[:, -1]
-    closure = full & (margin > K.CLOSURE_TOL)
+    closure = (rank == 6) & (margin > K.CLOSURE_TOL)
     names_array = np.array(STATUS_NAMES)
     with_bhm, with_min_normal = forces and bhm, forces and min_normal
     return BatchResult(
@@ -304,8 +296,8 @@ def _resolve_per_grasp(
     from grasp_forces.api import solve
     from grasp_forces.grasp import Grasp
 
-    optimal = STATUS_NAMES.index("optimal")
-    for row in np.flatnonzero(codes != optimal):
+    decided = (STATUS_NAMES.index("optimal"), STATUS_NAMES.index("infeasible"))
+    for row in np.flatnonzero(~np.isin(codes, decided)):
         grasp = Grasp.from_arrays(
             P[row],
             N[row],

@@ -19,8 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from grasp_forces.grasp import CERTIFY_RTOL, RANK_RTOL
-from grasp_forces.problem import CHECK_TOL
+from grasp_forces.grasp import CERTIFY_RTOL
 
 #: Model codes of the kernels, and the contact models they stand for.
 FP, PCWF, SF = 0, 1, 2
@@ -864,20 +863,12 @@ def barrier_solve(
 # --- batch evaluation (grasp_forces.batch) --------------------------------------------------
 #: Force-closure threshold on the internal-force margin (that of Grasp.force_closure).
 CLOSURE_TOL = 1e-9
-#: Accuracy of the reported margins and min-Σf_n values: gap ≤ abs + rel·|value|.
-MARGIN_ABS, MARGIN_REL = 1e-10, 1e-7
-VALUE_REL = 1e-8
-#: Newton iterations: of Φ (solve's default), and of a whole barrier run.
-BHM_TOL, BHM_MAX_ITER = 1e-8, 50
-#: The final test, relative to the optimum's Φ: one more (quadratically convergent) step.
-BHM_FINAL_TOL = 1e-12
+#: Newton iterations of a whole barrier run.
 BARRIER_MAX_NEWTON = 300
 #: Phase one bounds Σ f_n by BUDGET · (1 + ‖w‖ + ‖u₀‖₁ + |Σ f_n(u₀)|), u₀ the least-norm forces.
 BUDGET = 100.0
 #: Phase-one attempts, each with a BUDGET times larger bound.
 BUDGET_TRIES = 4
-#: Widening of the cones (times 1 + ‖w‖) for min Σ f_n when the cones have no strict interior.
-RELAX = 1e-9
 
 
 @njit(cache=True)
@@ -914,38 +905,6 @@ def _certified_rank6(G, gram):
 
 
 @njit(cache=True)
-def _rows(G, G_u, gram, A, w, w_r):
-    """A ← the independent rows of G_u (G_u itself at certified rank 6, else U_rᵀ G_u from the
-    SVD of G), w_r ← the same rows of w; returns (rank, ‖(I − GG⁺)w‖)."""
-    size = G_u.shape[1]
-    if _certified_rank6(G, gram):
-        A[:6, :] = G_u
-        w_r[:6] = w
-        return 6, 0.0
-    left, s, _ = np.linalg.svd(G)
-    r = 0
-    for i in range(s.shape[0]):
-        if s[i] > RANK_RTOL * max(s[0], 1.0):
-            r += 1
-    for i in range(r):
-        for c in range(size):
-            v = 0.0
-            for j in range(6):
-                v += left[j, i] * G_u[j, c]
-            A[i, c] = v
-    unreachable = 0.0
-    for i in range(6):
-        v = 0.0
-        for j in range(6):
-            v += left[j, i] * w[j]
-        if i < r:
-            w_r[i] = v
-        else:
-            unreachable += v * v
-    return r, math.sqrt(unreachable)
-
-
-@njit(cache=True)
 def _start(u, A, r, rhs, models, mu, f_max, cap, ws_S, ws_lam):
     """A least-norm u with A u = rhs and a t strictly below every shifted cone slack and cap;
     returns (ok, t)."""
@@ -961,260 +920,13 @@ def _start(u, A, r, rhs, models, mu, f_max, cap, ws_S, ws_lam):
 
 
 @njit(cache=True)
-def evaluate_batch(
-    positions,
-    normals,
-    models,
-    mu,
-    mu_t,
-    f_max,
-    wrenches,
-    do_bhm,
-    do_min_normal,
-    rank,
-    margin,
-    G_all,
-    bhm_x,
-    bhm_status,
-    bhm_iterations,
-    bhm_phi,
-    mn_x,
-    mn_status,
-    mn_value,
-):
-    """The loop of :func:`grasp_forces.batch.evaluate` over N grasps (outputs written in place)."""
-    n_grasps, k = positions.shape[0], positions.shape[1]
-    size = U * k
-    frames = np.zeros((k, 3, 3))
-    G_u = np.zeros((6, size))
-    gram = np.zeros((6, 6))
-    A = np.zeros((7, size))
-    rhs = np.zeros(7)
-    w_r = np.zeros(6)
-    u = np.zeros(size)
-    start = np.zeros(size)
-    no_limits = np.full(k, math.inf)
-    S, lam, res = np.zeros((7, 7)), np.zeros(7), np.zeros(7)
-    K, sol = np.zeros((size + 7, size + 7)), np.zeros(size + 7)
-    g, H, h_t, d, trial = (
-        np.zeros(size),
-        np.zeros((k, U, U)),
-        np.zeros(size),
-        np.zeros(size),
-        np.zeros(size),
-    )
-    Z, Q, Hz, gz, T = (
-        np.zeros((size, size + 1)),
-        np.zeros((size, size)),
-        np.zeros((size + 1, size + 1)),
-        np.zeros(size + 1),
-        np.zeros((U, size + 1)),
-    )
-    for n in range(n_grasps):
-        for i in range(k):
-            default_frame(normals[n, i, 0], normals[n, i, 1], normals[n, i, 2], frames[i])
-        G = G_all[n]
-        grasp_maps(positions[n], frames, models, mu[n], mu_t[n], G, G_u)
-        w = wrenches[n]
-        r, unreachable = _rows(G, G_u, gram, A, w, w_r)
-        rank[n] = r
-        # The internal-force margin: max t, G x = 0, Σ f_n = 1, every cone shifted by t.
-        for c in range(size):
-            A[r, c] = 0.0
-        for i in range(k):
-            A[r, U * i] = 1.0 / mu_a(models[i], mu[n, i])
-        rhs[:r] = 0.0
-        rhs[r] = 1.0
-        ok, t = _start(u, A, r + 1, rhs, models, mu[n], no_limits, math.inf, S, lam)
-        margin[n] = -math.inf
-        if ok:
-            tau = barrier_degree(models, no_limits, False) / (abs(t) + 1e-3)
-            status, t, _, _ = barrier_solve(
-                u,
-                t,
-                A,
-                r + 1,
-                rhs,
-                models,
-                mu[n],
-                no_limits,
-                math.inf,
-                math.inf,
-                MARGIN,
-                tau,
-                CLOSURE_TOL,
-                MARGIN_ABS,
-                MARGIN_REL,
-                BARRIER_MAX_NEWTON,
-                g,
-                H,
-                h_t,
-                d,
-                trial,
-                Z,
-                Q,
-                Hz,
-                gz,
-                T,
-            )
-            margin[n] = t if status == OPTIMAL else math.nan
-        if not (do_bhm or do_min_normal):
-            continue
-        norm_w = math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2 + w[3] ** 2 + w[4] ** 2 + w[5] ** 2)
-        scale = 1.0 + norm_w
-        found = INFEASIBLE
-        if unreachable <= CHECK_TOL * scale:
-            found = _phase_one(
-                start,
-                u,
-                A,
-                r,
-                w_r,
-                models,
-                mu[n],
-                f_max[n],
-                scale,
-                CLOSURE_TOL * scale,
-                1.0,
-                S,
-                lam,
-                g,
-                H,
-                h_t,
-                d,
-                trial,
-                Z,
-                Q,
-                Hz,
-                gz,
-                T,
-            )
-        shift = 0.0
-        bhm_x[n, :] = math.nan
-        bhm_phi[n] = math.nan
-        bhm_status[n] = found
-        if found == OPTIMAL and do_bhm:
-            u[:] = start
-            phi0 = phi_value(u, models, mu[n], f_max[n])
-            status, iterations, phi, _ = bhm_newton(
-                u,
-                A,
-                r,
-                w_r,
-                models,
-                mu[n],
-                f_max[n],
-                BHM_TOL,
-                1,
-                BHM_MAX_ITER,
-                False,
-                phi0,
-                K,
-                sol,
-                res,
-                g,
-                H,
-                d,
-                trial,
-            )
-            if status == OPTIMAL:
-                # solve()'s test is relative to Φ at its start; from phase one's point (far from the
-                # optimum) that is loose, so continue with the test relative to the optimum's Φ.
-                status, iterations, phi, _ = bhm_newton(
-                    u,
-                    A,
-                    r,
-                    w_r,
-                    models,
-                    mu[n],
-                    f_max[n],
-                    BHM_FINAL_TOL,
-                    iterations + 1,
-                    BHM_MAX_ITER,
-                    False,
-                    phi,
-                    K,
-                    sol,
-                    res,
-                    g,
-                    H,
-                    d,
-                    trial,
-                )
-            bhm_status[n], bhm_iterations[n], bhm_phi[n] = status, iterations, phi
-            x_from_u(u, models, mu[n], mu_t[n], bhm_x[n])
-        if found != OPTIMAL and unreachable <= CHECK_TOL * scale and do_min_normal:
-            # No strict interior: min Σ f_n may still be feasible on the cones' boundary (some
-            # contact unloaded). Solve it in the cones widened by RELAX·(1 + ‖w‖), far inside
-            # the acceptance tolerance.
-            shift = -RELAX * scale
-            found = _phase_one(
-                start,
-                u,
-                A,
-                r,
-                w_r,
-                models,
-                mu[n],
-                f_max[n],
-                scale,
-                shift,
-                1.0,
-                S,
-                lam,
-                g,
-                H,
-                h_t,
-                d,
-                trial,
-                Z,
-                Q,
-                Hz,
-                gz,
-                T,
-            )
-        mn_status[n] = found
-        mn_x[n, :] = math.nan
-        mn_value[n] = math.nan
-        if found != OPTIMAL or not do_min_normal:
-            continue
-        u[:] = start
-        value = normal_sum(u, models, mu[n]) + 1e-300
-        status, _, _, _ = barrier_solve(
-            u,
-            shift,
-            A,
-            r,
-            w_r,
-            models,
-            mu[n],
-            f_max[n],
-            math.inf,
-            math.inf,
-            MIN_NORMAL,
-            barrier_degree(models, f_max[n], False) / abs(value),
-            0.0,
-            0.0,
-            VALUE_REL,
-            BARRIER_MAX_NEWTON,
-            g,
-            H,
-            h_t,
-            d,
-            trial,
-            Z,
-            Q,
-            Hz,
-            gz,
-            T,
-        )
-        mn_status[n] = status
-        x_from_u(u, models, mu[n], mu_t[n], mn_x[n])
-        mn_value[n] = normal_sum(u, models, mu[n])
+def _phase_one(*args):
+    """The status of :func:`phase_one` (same arguments)."""
+    return phase_one(*args)[0]
 
 
 @njit(cache=True)
-def _phase_one(
+def phase_one(
     start,
     u,
     A,
@@ -1241,18 +953,19 @@ def _phase_one(
 ):
     """start ← a point with A u = w_r, strictly inside every cone shifted by ``threshold``
     (max t < 1 + ‖w‖ = ``scale``, stopped once its gap is ≤ ``centred`` · (t − threshold));
-    returns the status (OPTIMAL: found).
+    returns (status, bound): OPTIMAL (found), or INFEASIBLE with the proven upper bound on
+    max t (−inf when A u = w_r has no solution).
 
     Σ f_n < budget bounds the squeeze; a proof of infeasibility within the budget is
     retried with a larger one (strongly squeezing grasps need large forces)."""
     ok, t = _start(start, A, r, w_r, models, mu, f_max, scale, S, lam)
     if not ok:
-        return INFEASIBLE
+        return INFEASIBLE, -math.inf
     budget = BUDGET * (scale + np.abs(start).sum() + abs(normal_sum(start, models, mu)))
-    status = INFEASIBLE
+    status, bound = INFEASIBLE, -math.inf
     for _ in range(BUDGET_TRIES):
         u[:] = start
-        status, _, _, _ = barrier_solve(
+        status, t_end, _, gap = barrier_solve(
             u,
             t,
             A,
@@ -1280,11 +993,12 @@ def _phase_one(
             gz,
             T,
         )
+        bound = t_end + gap
         if status != INFEASIBLE:
             break
         budget *= BUDGET
     start[:] = u
-    return status
+    return status, bound
 
 
 @njit(cache=True)

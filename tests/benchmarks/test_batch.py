@@ -65,7 +65,8 @@ def _compare(positions, normals, wrench=WRENCH, **kwargs):
             assert np.linalg.norm(grasp.grasp_map() @ x - wrench) <= 1e-9 * (
                 1 + np.linalg.norm(wrench)
             )
-            assert grasp.cone_margin(x) >= 0.0
+            # Inside the cones up to the round-off of an interior-point optimum on their boundary.
+            assert grasp.cone_margin(x) >= -1e-12 * (1 + np.linalg.norm(x))
     return counts
 
 

@@ -1,0 +1,777 @@
+"""Compiled (numba) kernels of batch evaluation (:mod:`grasp_forces.batch`): one loop over N grasps.
+
+Per grasp, in the padded scaled coordinates of :mod:`grasp_forces.kernels`: the grasp map
+and its rank; σ_min by one-sided Jacobi; the internal-force margin by a primal–dual
+interior-point method (:func:`conic_ipm`, Mehrotra predictor–corrector with
+Nesterov–Todd scaling) in null-space coordinates; the BHM forces by Newton on Φ from the
+least-norm forces squeezed along the max-margin internal force (phase one of the barrier
+method where the grasp is not force closure); min Σ f_n by the same interior-point
+method from that start. Where the interior-point method does not converge, the barrier
+method of :mod:`grasp_forces.kernels` takes over. Arrays are allocated once per batch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from grasp_forces import kernels as K
+from grasp_forces.grasp import RANK_RTOL
+from grasp_forces.problem import CHECK_TOL
+
+U = K.U
+
+#: Accuracy of the reported margins and min-Σf_n values: gap ≤ abs + rel·|value|.
+MARGIN_ABS, MARGIN_REL = 1e-10, 1e-7
+VALUE_REL = 1e-8
+#: Newton iterations of Φ (solve's default), and its test.
+BHM_TOL, BHM_MAX_ITER = 1e-8, 50
+#: The final test, relative to the optimum's Φ: one more (quadratically convergent) step.
+BHM_FINAL_TOL = 1e-12
+#: Infeasibility is reported only when proven by this margin (times 1 + ‖w‖): nearer to the
+#: boundary the per-grasp API's own tolerances decide, and the row is solved by it.
+DECIDED = 1e-6
+#: Interior-point iterations, the fraction of the step to the cone boundary, and the dual
+#: residual (relative to 1 + ‖c‖∞) below which the duality gap bounds the error.
+IPM_MAX_ITER, IPM_STEP, IPM_DUAL_TOL = 60, 0.99, 1e-12
+#: One-sided Jacobi: sweeps, and the relative off-diagonal size that counts as orthogonal.
+JACOBI_SWEEPS, JACOBI_TOL = 60, 1e-15
+
+
+# --- rank and σ_min ---------------------------------------------------------------------
+@njit(cache=True)
+def _rows(G, G_u, gram, A, w, w_r):
+    """A ← the independent rows of G_u (G_u itself at certified rank 6, else U_rᵀ G_u from the
+    SVD of G), w_r ← the same rows of w; returns (rank, ‖(I − GG⁺)w‖)."""
+    size = G_u.shape[1]
+    if K._certified_rank6(G, gram):
+        A[:6, :] = G_u
+        w_r[:6] = w
+        return 6, 0.0
+    left, s, _ = np.linalg.svd(G)
+    r = 0
+    for i in range(s.shape[0]):
+        if s[i] > RANK_RTOL * max(s[0], 1.0):
+            r += 1
+    for i in range(r):
+        for c in range(size):
+            v = 0.0
+            for j in range(6):
+                v += left[j, i] * G_u[j, c]
+            A[i, c] = v
+    unreachable = 0.0
+    for i in range(6):
+        v = 0.0
+        for j in range(6):
+            v += left[j, i] * w[j]
+        if i < r:
+            w_r[i] = v
+        else:
+            unreachable += v * v
+    return r, math.sqrt(unreachable)
+
+
+@njit(cache=True, error_model="numpy")
+def sigma_min(G, scale, B):
+    """σ_min of diag(1, 1, 1, 1/L, 1/L, 1/L) G (L = ``scale``) by one-sided Jacobi (Hestenes)
+    on its six rows, copied into B: the rows are rotated pairwise until orthogonal, and the
+    singular values are then their norms, each to a few ulps relative to σ_max."""
+    m = G.shape[1]
+    for i in range(6):
+        f = 1.0 if i < 3 else 1.0 / scale
+        for c in range(m):
+            B[i, c] = G[i, c] * f
+    for _ in range(JACOBI_SWEEPS):
+        rotated = False
+        for p in range(5):
+            for q in range(p + 1, 6):
+                alpha = beta = gamma = 0.0
+                for c in range(m):
+                    alpha += B[p, c] * B[p, c]
+                    beta += B[q, c] * B[q, c]
+                    gamma += B[p, c] * B[q, c]
+                if not abs(gamma) > JACOBI_TOL * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                cos = 1.0 / math.sqrt(1.0 + t * t)
+                sin = cos * t
+                for c in range(m):
+                    x, y = B[p, c], B[q, c]
+                    B[p, c] = cos * x - sin * y
+                    B[q, c] = sin * x + cos * y
+        if not rotated:
+            break
+    best = math.inf
+    for i in range(6):
+        s = 0.0
+        for c in range(m):
+            s += B[i, c] * B[i, c]
+        best = min(best, math.sqrt(s))
+    return best
+
+
+# --- a primal–dual interior-point method on second-order cones ---------------------------
+#: Rows of the interior-point method's vector scratch V (m_c columns each) and N (n columns).
+S_, LAM, RHO, NT_V, D, WDZ, DS, DL, DS_A, DL_A, BETA, INV_BETA = range(12)
+RD, DZ, DZ_A = range(3)
+
+
+@njit(cache=True, error_model="numpy")
+def _nt_scaling(V, i, lo, hi):
+    """The Nesterov–Todd scaling W = β(2vvᵀ − J) of cone i (rows lo:hi; a nonnegative ray when
+    hi = lo + 1) with W λ = W⁻¹ s, from V's rows S_ and LAM: v into row NT_V, β and 1/β into
+    rows BETA and INV_BETA at column i. False outside the cones."""
+    a2, b2, dot = V[S_, lo] * V[S_, lo], V[LAM, lo] * V[LAM, lo], V[S_, lo] * V[LAM, lo]
+    for j in range(lo + 1, hi):
+        a2 -= V[S_, j] * V[S_, j]
+        b2 -= V[LAM, j] * V[LAM, j]
+        dot += V[S_, j] * V[LAM, j]
+    if not (a2 > 0.0 and b2 > 0.0 and V[S_, lo] > 0.0 and V[LAM, lo] > 0.0):
+        return False
+    a, b = math.sqrt(a2), math.sqrt(b2)
+    ia, ib = 1.0 / a, 1.0 / b
+    gamma = math.sqrt(0.5 * (1.0 + dot * ia * ib))
+    w0 = (V[S_, lo] * ia + V[LAM, lo] * ib) / (2.0 * gamma)
+    root = math.sqrt(2.0 * (w0 + 1.0))
+    V[NT_V, lo] = 0.5 * root
+    f = 1.0 / (2.0 * gamma * root)
+    for j in range(lo + 1, hi):
+        V[NT_V, j] = (V[S_, j] * ia - V[LAM, j] * ib) * f
+    beta = math.sqrt(a * ib)
+    V[BETA, i], V[INV_BETA, i] = beta, 1.0 / beta
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _apply_w(X, xr, lo, hi, V, i, inverse, Y, yr):
+    """Y[yr, lo:hi] ← W X[xr, lo:hi] (or W⁻¹ = (2Jv vᵀJ − J)/β) on cone i (in place allowed)."""
+    sign = -1.0 if inverse else 1.0
+    p = V[NT_V, lo] * X[xr, lo]
+    for j in range(lo + 1, hi):
+        p += sign * V[NT_V, j] * X[xr, j]
+    f = V[INV_BETA, i] if inverse else V[BETA, i]
+    Y[yr, lo] = f * (2.0 * V[NT_V, lo] * p - X[xr, lo])
+    q = 2.0 * sign * p
+    for j in range(lo + 1, hi):
+        Y[yr, j] = f * (q * V[NT_V, j] + X[xr, j])
+
+
+@njit(cache=True, error_model="numpy")
+def _max_step(V, x, dx, lo, hi):
+    """The largest α with V[x] + α V[dx] in the cone (V[x] inside; inf when every α ≥ 0 is):
+    the smallest positive root of det(x + α dx) = c + bα + aα², det y = y₀² − ‖y₁‖²."""
+    x0, d0 = V[x, lo], V[dx, lo]
+    if hi == lo + 1:
+        return -x0 / d0 if d0 < 0.0 else math.inf
+    c, b, a = x0 * x0, x0 * d0, d0 * d0
+    for j in range(lo + 1, hi):
+        c -= V[x, j] * V[x, j]
+        b -= V[x, j] * V[dx, j]
+        a -= V[dx, j] * V[dx, j]
+    b *= 2.0
+    if not c > 0.0:
+        return 0.0
+    if a == 0.0:
+        return -c / b if b < 0.0 else math.inf
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return math.inf
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+    best = math.inf
+    if q / a > 0.0:
+        best = q / a
+    if q != 0.0 and c / q > 0.0:
+        best = min(best, c / q)
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def _step(V, cones, n_cones):
+    """The largest α ≤ 1/IPM_STEP keeping s + α Δs and λ + α Δλ in every cone."""
+    alpha = 1.0 / IPM_STEP
+    for i in range(n_cones):
+        lo, hi = cones[i], cones[i + 1]
+        alpha = min(alpha, _max_step(V, S_, DS, lo, hi), _max_step(V, LAM, DL, lo, hi))
+    return alpha
+
+
+@njit(cache=True, error_model="numpy")
+def _direction(MT, WMT, H, n, m_c, V, N, dz, cones, n_cones):
+    """The Newton direction for the scaled complementarity right-hand side V[D]: H Δz =
+    (W⁻¹M)ᵀd − r_d (H = MᵀW⁻²M, factorised) into N[dz]; V[WDZ] = W⁻¹MΔz, V[DS] = MΔz,
+    V[DL] = Δλ = W⁻¹(d − W⁻¹MΔz)."""
+    for j in range(n):
+        total = -N[RD, j]
+        for i in range(m_c):
+            total += WMT[j, i] * V[D, i]
+        N[dz, j] = total
+    for i in range(n):
+        total = N[dz, i]
+        for l in range(i):
+            total -= H[i, l] * N[dz, l]
+        N[dz, i] = total / H[i, i]
+    for i in range(n - 1, -1, -1):
+        total = N[dz, i]
+        for l in range(i + 1, n):
+            total -= H[l, i] * N[dz, l]
+        N[dz, i] = total / H[i, i]
+    for i in range(m_c):
+        a = b = 0.0
+        for j in range(n):
+            a += WMT[j, i] * N[dz, j]
+            b += MT[j, i] * N[dz, j]
+        V[WDZ, i] = a
+        V[DS, i] = b
+        V[DL, i] = V[D, i] - a
+    for i in range(n_cones):
+        _apply_w(V, DL, cones[i], cones[i + 1], V, i, True, V, DL)
+
+
+@njit(cache=True, error_model="numpy")
+def conic_ipm(
+    z, n, h, m_c, MT, c, offset, cones, n_cones, gap_abs, gap_rel, decide, max_iter, V, WMT, H, N
+):
+    """min cᵀz (z: the first n entries) subject to s = h + M z in a product of second-order
+    cones (rows ``cones[i]:cones[i + 1]`` of the m_c, a ray when one row), from a strictly
+    feasible z (overwritten).
+
+    Mehrotra's predictor–corrector with Nesterov–Todd scaling (the cone-LP form of
+    CVXOPT's coneqp, eliminated to the n × n system MᵀW⁻²M): s is kept exactly h + Mz, so
+    the iterates stay primal feasible and cᵀz bounds the optimum from above; the dual
+    λ ∈ K starts as a multiple of the cones' identities and its residual c − Mᵀλ shrinks
+    by 1 − α per step. Converged when that residual is below IPM_DUAL_TOL (1 + ‖c‖∞) and
+    the duality gap sᵀλ + |r_dᵀz| ≤ gap_abs + gap_rel·|value|, value = ``offset`` + cᵀz,
+    and the optimum's value is proven on one side of ``decide`` (NaN: no side asked).
+    MT holds Mᵀ (rows: the n columns of M); V (12 rows), WMT, H and N (3 rows) are scratch.
+    Returns (status, iterations, gap).
+    """
+    for i in range(m_c):
+        total = h[i]
+        for j in range(n):
+            total += MT[j, i] * z[j]
+        V[S_, i] = total
+        V[LAM, i] = 0.0
+    # λ = θ e with θ fitting Mᵀλ = c best in least squares.
+    fit = norm2 = c_max = 0.0
+    for j in range(n):
+        total = 0.0
+        for i in range(n_cones):
+            total += MT[j, cones[i]]
+        fit += total * c[j]
+        norm2 += total * total
+        c_max = max(c_max, abs(c[j]))
+    theta = abs(fit) / norm2 if norm2 > 0.0 and fit != 0.0 else 1.0
+    for i in range(n_cones):
+        V[LAM, cones[i]] = theta
+    gap = math.inf
+    for iteration in range(max_iter + 1):
+        value = offset
+        residual, slack = 0.0, 0.0
+        for j in range(n):
+            value += c[j] * z[j]
+            total = c[j]
+            for i in range(m_c):
+                total -= MT[j, i] * V[LAM, i]
+            N[RD, j] = total
+            residual = max(residual, abs(total))
+            slack += total * z[j]
+        complementarity = 0.0
+        for i in range(m_c):
+            complementarity += V[S_, i] * V[LAM, i]
+        gap = complementarity + abs(slack)
+        accurate = gap <= gap_abs + gap_rel * abs(value)
+        decided = math.isnan(decide) or value < decide or value - gap >= decide
+        if residual <= IPM_DUAL_TOL * (1.0 + c_max) and accurate and decided:
+            return K.OPTIMAL, iteration, gap
+        if iteration == max_iter:
+            break
+        mu = complementarity / n_cones
+        for i in range(n_cones):
+            lo, hi = cones[i], cones[i + 1]
+            if not _nt_scaling(V, i, lo, hi):
+                return K.ERROR, iteration, gap
+            _apply_w(V, LAM, lo, hi, V, i, False, V, RHO)
+        for j in range(n):
+            for i in range(n_cones):
+                _apply_w(MT, j, cones[i], cones[i + 1], V, i, True, WMT, j)
+            for l in range(j + 1):
+                total = 0.0
+                for i in range(m_c):
+                    total += WMT[j, i] * WMT[l, i]
+                H[j, l] = total
+        if not K.cholesky(H, n):
+            return K.ERROR, iteration, gap
+        # Predictor: d = −ρ (the affine-scaling direction).
+        for i in range(m_c):
+            V[D, i] = -V[RHO, i]
+        _direction(MT, WMT, H, n, m_c, V, N, DZ_A, cones, n_cones)
+        alpha = min(1.0, _step(V, cones, n_cones))
+        predicted = 0.0
+        for i in range(m_c):
+            predicted += (V[S_, i] + alpha * V[DS, i]) * (V[LAM, i] + alpha * V[DL, i])
+        sigma = (max(predicted, 0.0) / complementarity) ** 3
+        # Corrector: ρ∘d = −ρ∘ρ + σμe − W⁻¹Δs_a ∘ WΔλ_a (WΔλ_a = −ρ − W⁻¹Δs_a), then
+        # d = ρ⁻¹∘(that): (ρᵀd, ρ₀d₁ + d₀ρ₁) = r.
+        for i in range(m_c):
+            V[DS_A, i] = V[WDZ, i]
+            V[DL_A, i] = -V[RHO, i] - V[WDZ, i]
+        for i in range(n_cones):
+            lo, hi = cones[i], cones[i + 1]
+            rho0 = V[RHO, lo]
+            r0 = sigma * mu - rho0 * rho0 - V[DS_A, lo] * V[DL_A, lo]
+            for j in range(lo + 1, hi):
+                rj = -2.0 * rho0 * V[RHO, j] - (V[DS_A, lo] * V[DL_A, j] + V[DL_A, lo] * V[DS_A, j])
+                r0 -= V[RHO, j] * V[RHO, j] + V[DS_A, j] * V[DL_A, j]
+                V[D, j] = rj
+            det, dot = rho0 * rho0, rho0 * r0
+            for j in range(lo + 1, hi):
+                det -= V[RHO, j] * V[RHO, j]
+                dot -= V[RHO, j] * V[D, j]
+            d0 = dot / det
+            V[D, lo] = d0
+            for j in range(lo + 1, hi):
+                V[D, j] = (V[D, j] - d0 * V[RHO, j]) / rho0
+        _direction(MT, WMT, H, n, m_c, V, N, DZ, cones, n_cones)
+        alpha = min(1.0, IPM_STEP * _step(V, cones, n_cones))
+        for j in range(n):
+            z[j] += alpha * N[DZ, j]
+        for i in range(m_c):
+            V[LAM, i] += alpha * V[DL, i]
+            total = h[i]
+            for j in range(n):
+                total += MT[j, i] * z[j]
+            V[S_, i] = total
+    return K.MAX_ITER, max_iter, gap
+
+
+@njit(cache=True, error_model="numpy")
+def cone_rows(models, mu, f_max, cones):
+    """The cone offsets of the rows of :func:`conic_rows` (one cone per contact: (a, v) of its
+    model, then one ray per finite f_max) into ``cones``; returns (rows, cones)."""
+    k = models.shape[0]
+    rows, n_cones = 0, 0
+    for i in range(k):
+        cones[n_cones] = rows
+        rows += 1 if models[i] == K.FP else (3 if models[i] == K.PCWF else 4)
+        n_cones += 1
+    for i in range(k):
+        if f_max[i] < math.inf:
+            cones[n_cones] = rows
+            rows += 1
+            n_cones += 1
+    cones[n_cones] = rows
+    return rows, n_cones
+
+
+@njit(cache=True, error_model="numpy")
+def conic_rows(u0, Z, dim, with_t, widen, models, mu, f_max, h, MT):
+    """s = h + M z for u = u0 + Z y (z = (y, t) ``with_t``): per contact (a − t + widen, v) and
+    f_max − a/μ_a − t + widen ≥ 0 where f_max is finite, in the order of :func:`cone_rows`."""
+    k = models.shape[0]
+    n = dim + 1 if with_t else dim
+    row = 0
+    for i in range(k):
+        b = U * i
+        for j in range(1 if models[i] == K.FP else (3 if models[i] == K.PCWF else 4)):
+            h[row] = u0[b + j] + (widen if j == 0 else 0.0)
+            for l in range(dim):
+                MT[l, row] = Z[b + j, l]
+            if with_t:
+                MT[dim, row] = -1.0 if j == 0 else 0.0
+            row += 1
+    for i in range(k):
+        if f_max[i] < math.inf:
+            m = K.mu_a(models[i], mu[i])
+            h[row] = f_max[i] - u0[U * i] / m + widen
+            for l in range(dim):
+                MT[l, row] = -Z[U * i, l] / m
+            if with_t:
+                MT[dim, row] = -1.0
+            row += 1
+    return n
+
+
+@njit(cache=True, error_model="numpy")
+def combine(u0, Z, dim, y, u):
+    """u ← u0 + Z y."""
+    for c in range(u.shape[0]):
+        total = u0[c]
+        for l in range(dim):
+            total += Z[c, l] * y[l]
+        u[c] = total
+
+
+# --- starts ---------------------------------------------------------------------------------
+@njit(cache=True)
+def squeeze_internal(start, u_p, u_int, t_int, models, mu, f_max):
+    """start ← u_p + s u_int, u_int an internal force t_int > 0 inside every cone: the cones'
+    slack is superadditive, so s > −slack(u_p)/t_int is strictly inside them; from twice that,
+    s doubles while Φ decreases (f_max may end it). False when no such s keeps f_n < f_max."""
+    size = start.shape[0]
+    slack = K.min_slack(u_p, 0.0, models, mu, np.full(models.shape[0], math.inf), math.inf)
+    largest_p, largest_i = 0.0, 0.0
+    for c in range(size):
+        largest_p = max(largest_p, abs(u_p[c]))
+        largest_i = max(largest_i, abs(u_int[c]))
+    s = max(2.0 * max(-slack, 0.0) / t_int, 1e-3 * (1.0 + largest_p) / largest_i)
+    best, best_s = math.inf, 0.0
+    for _ in range(80):
+        for c in range(size):
+            start[c] = u_p[c] + s * u_int[c]
+        phi = K.phi_value(start, models, mu, f_max)
+        if not phi < best:
+            break
+        best, best_s = phi, s
+        s *= 2.0
+    if best == math.inf:
+        return False
+    for c in range(size):
+        start[c] = u_p[c] + best_s * u_int[c]
+    return True
+
+
+# --- the batch loop -------------------------------------------------------------------------
+@njit(cache=True)
+def ipm_workspace(k):
+    """Scratch of :func:`conic_ipm` for up to k soft-finger contacts with f_max: (h, Mᵀ, c,
+    cone offsets, z, V, W⁻¹Mᵀ, H, N)."""
+    rows, n = 5 * k, U * k + 1
+    return (
+        np.zeros(rows),
+        np.zeros((n, rows)),
+        np.zeros(n),
+        np.zeros(2 * k + 1, dtype=np.int64),
+        np.zeros(n),
+        np.zeros((12, rows)),
+        np.zeros((n, rows)),
+        np.zeros((n, n)),
+        np.zeros((3, n)),
+    )
+
+
+@njit(cache=True)
+def barrier_workspace(k):
+    """Scratch of :func:`grasp_forces.kernels.barrier_solve` for k contacts, in its order."""
+    size = U * k
+    return (
+        np.zeros(size),
+        np.zeros((k, U, U)),
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros((size, size + 1)),
+        np.zeros((size, size)),
+        np.zeros((size + 1, size + 1)),
+        np.zeros(size + 1),
+        np.zeros((U, size + 1)),
+    )
+
+
+@njit(cache=True)
+def _margin(u, u0, A, r, rhs, models, mu, ipm_ws, barrier_ws, S, lam):
+    """The internal-force margin max t (A u = rhs, Σ f_n = 1 among the rows, cones shifted by
+    t), u ← its maximiser: the interior-point method, the barrier method where it fails.
+    −inf when no u has A u = rhs, NaN when neither method converged."""
+    no_limits = np.full(models.shape[0], math.inf)
+    Z, Q = barrier_ws[5], barrier_ws[6]
+    h, MT, c, cones, z, V, WMT, H, N = ipm_ws
+    ok, t0 = K._start(u0, A, r, rhs, models, mu, no_limits, math.inf, S, lam)
+    if not ok:
+        return -math.inf
+    dim = K.null_space(A, r, models, Z, Q)
+    if dim >= 0:
+        m_c, n_cones = cone_rows(models, mu, no_limits, cones)
+        n = conic_rows(u0, Z, dim, True, 0.0, models, mu, no_limits, h, MT)
+        z[:n] = 0.0
+        c[:n] = 0.0
+        z[dim] = t0
+        c[dim] = -1.0
+        status, _, _ = conic_ipm(
+            z,
+            n,
+            h,
+            m_c,
+            MT,
+            c,
+            0.0,
+            cones,
+            n_cones,
+            MARGIN_ABS,
+            MARGIN_REL,
+            -K.CLOSURE_TOL,
+            IPM_MAX_ITER,
+            V,
+            WMT,
+            H,
+            N,
+        )
+        if status == K.OPTIMAL:
+            combine(u0, Z, dim, z, u)
+            return z[dim]
+    u[:] = u0
+    tau = K.barrier_degree(models, no_limits, False) / (abs(t0) + 1e-3)
+    status, t, _, _ = K.barrier_solve(
+        u,
+        t0,
+        A,
+        r,
+        rhs,
+        models,
+        mu,
+        no_limits,
+        math.inf,
+        math.inf,
+        K.MARGIN,
+        tau,
+        K.CLOSURE_TOL,
+        MARGIN_ABS,
+        MARGIN_REL,
+        K.BARRIER_MAX_NEWTON,
+        *barrier_ws,
+    )
+    return t if status == K.OPTIMAL else math.nan
+
+
+@njit(cache=True)
+def _min_normal(u, start, A, r, w_r, models, mu, f_max, ipm_ws, barrier_ws):
+    """min Σ f_n with A u = w_r from the strictly feasible ``start``, u ← the forces: the
+    interior-point method, the barrier method where it fails. Returns the status."""
+    Z, Q = barrier_ws[5], barrier_ws[6]
+    h, MT, c, cones, z, V, WMT, H, N = ipm_ws
+    dim = K.null_space(A, r, models, Z, Q)
+    if dim < 0:
+        return K.INFEASIBLE
+    m_c, n_cones = cone_rows(models, mu, f_max, cones)
+    n = conic_rows(start, Z, dim, False, 0.0, models, mu, f_max, h, MT)
+    for j in range(n):
+        z[j] = 0.0
+        total = 0.0
+        for i in range(models.shape[0]):
+            total += Z[U * i, j] / K.mu_a(models[i], mu[i])
+        c[j] = total
+    status, _, _ = conic_ipm(
+        z,
+        n,
+        h,
+        m_c,
+        MT,
+        c,
+        K.normal_sum(start, models, mu),
+        cones,
+        n_cones,
+        0.0,
+        VALUE_REL,
+        math.nan,
+        IPM_MAX_ITER,
+        V,
+        WMT,
+        H,
+        N,
+    )
+    if status == K.OPTIMAL:
+        combine(start, Z, dim, z, u)
+        return status
+    u[:] = start
+    value = K.normal_sum(u, models, mu) + 1e-300
+    status, _, _, _ = K.barrier_solve(
+        u,
+        0.0,
+        A,
+        r,
+        w_r,
+        models,
+        mu,
+        f_max,
+        math.inf,
+        math.inf,
+        K.MIN_NORMAL,
+        K.barrier_degree(models, f_max, False) / abs(value),
+        0.0,
+        0.0,
+        VALUE_REL,
+        K.BARRIER_MAX_NEWTON,
+        *barrier_ws,
+    )
+    return status
+
+
+@njit(cache=True)
+def _bhm(u, start, A, r, w_r, models, mu, f_max, K_, sol, res, g, H, d, trial):
+    """Newton on Φ from ``start``: solve()'s test relative to Φ at the start, then on to the
+    test relative to the optimum's Φ (one more quadratically convergent step). Returns
+    (status, iterations, Φ); u holds the forces."""
+    u[:] = start
+    phi0 = K.phi_value(u, models, mu, f_max)
+    status, iterations, phi, _ = K.bhm_newton(
+        u,
+        A,
+        r,
+        w_r,
+        models,
+        mu,
+        f_max,
+        BHM_TOL,
+        1,
+        BHM_MAX_ITER,
+        False,
+        phi0,
+        K_,
+        sol,
+        res,
+        g,
+        H,
+        d,
+        trial,
+    )
+    if status == K.OPTIMAL:
+        status, iterations, phi, _ = K.bhm_newton(
+            u,
+            A,
+            r,
+            w_r,
+            models,
+            mu,
+            f_max,
+            BHM_FINAL_TOL,
+            iterations + 1,
+            BHM_MAX_ITER,
+            False,
+            phi,
+            K_,
+            sol,
+            res,
+            g,
+            H,
+            d,
+            trial,
+        )
+    return status, iterations, phi
+
+
+@njit(cache=True)
+def evaluate_batch(
+    positions,
+    normals,
+    models,
+    mu,
+    mu_t,
+    f_max,
+    wrenches,
+    do_bhm,
+    do_min_normal,
+    rank,
+    margin,
+    sigma,
+    bhm_x,
+    bhm_status,
+    bhm_iterations,
+    bhm_phi,
+    mn_x,
+    mn_status,
+    mn_value,
+):
+    """The loop of :func:`grasp_forces.batch.evaluate` over N grasps (outputs written in place).
+
+    A force status of :data:`~grasp_forces.kernels.ERROR` also marks a row whose feasibility
+    is within :data:`DECIDED` of the boundary: the caller solves it per grasp."""
+    n_grasps, k = positions.shape[0], positions.shape[1]
+    size = U * k
+    m = 0
+    for i in range(k):
+        m += K.X_DIMS[models[i]]
+    frames = np.zeros((k, 3, 3))
+    G, G_u, B = np.zeros((6, m)), np.zeros((6, size)), np.zeros((6, m))
+    gram = np.zeros((6, 6))
+    A = np.zeros((7, size))
+    rhs, w_r = np.zeros(7), np.zeros(6)
+    u, u0, u_p, u_int, start = (
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros(size),
+    )
+    S, lam, res = np.zeros((7, 7)), np.zeros(7), np.zeros(7)
+    K_, sol = np.zeros((size + 7, size + 7)), np.zeros(size + 7)
+    ipm_ws = ipm_workspace(k)
+    barrier_ws = barrier_workspace(k)
+    g, H, d, trial = barrier_ws[0], barrier_ws[1], barrier_ws[3], barrier_ws[4]
+    for n in range(n_grasps):
+        largest = 0.0
+        for i in range(k):
+            K.default_frame(normals[n, i, 0], normals[n, i, 1], normals[n, i, 2], frames[i])
+            p = positions[n, i]
+            largest = max(largest, math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]))
+        K.grasp_maps(positions[n], frames, models, mu[n], mu_t[n], G, G_u)
+        w = wrenches[n]
+        r, unreachable = _rows(G, G_u, gram, A, w, w_r)
+        rank[n] = r
+        sigma[n] = sigma_min(G, largest if largest > 0.0 else 1.0, B) if r == 6 else 0.0
+        # The internal-force margin: max t, G x = 0, Σ f_n = 1, every cone shifted by t.
+        A[r, :] = 0.0
+        for i in range(k):
+            A[r, U * i] = 1.0 / K.mu_a(models[i], mu[n, i])
+        rhs[:r] = 0.0
+        rhs[r] = 1.0
+        t = _margin(u_int, u0, A, r + 1, rhs, models, mu[n], ipm_ws, barrier_ws, S, lam)
+        margin[n] = t
+        if not (do_bhm or do_min_normal):
+            continue
+        scale = 1.0 + math.sqrt(
+            w[0] ** 2 + w[1] ** 2 + w[2] ** 2 + w[3] ** 2 + w[4] ** 2 + w[5] ** 2
+        )
+        band = DECIDED * scale
+        if unreachable > 1e2 * CHECK_TOL * scale:
+            found = K.INFEASIBLE
+        elif unreachable > 1e-2 * CHECK_TOL * scale:
+            found = K.ERROR
+        else:
+            found = K.ERROR
+            # Force closure: the least-norm forces squeezed along the max-margin internal force.
+            if (
+                t > 0.0
+                and K.least_norm(A, r, w_r, S, lam, u_p)
+                and squeeze_internal(start, u_p, u_int, t, models, mu[n], f_max[n])
+            ):
+                found = K.OPTIMAL
+            if found != K.OPTIMAL:
+                found, bound = K.phase_one(
+                    start,
+                    u,
+                    A,
+                    r,
+                    w_r,
+                    models,
+                    mu[n],
+                    f_max[n],
+                    scale,
+                    K.CLOSURE_TOL * scale,
+                    1.0,
+                    S,
+                    lam,
+                    *barrier_ws,
+                )
+                if found != K.OPTIMAL and (found != K.INFEASIBLE or bound > -band):
+                    found = K.ERROR
+        bhm_x[n, :] = math.nan
+        bhm_phi[n] = math.nan
+        bhm_status[n] = found
+        if found == K.OPTIMAL and do_bhm:
+            status, iterations, phi = _bhm(
+                u, start, A, r, w_r, models, mu[n], f_max[n], K_, sol, res, g, H, d, trial
+            )
+            bhm_status[n], bhm_iterations[n], bhm_phi[n] = status, iterations, phi
+            K.x_from_u(u, models, mu[n], mu_t[n], bhm_x[n])
+        mn_status[n] = found
+        mn_x[n, :] = math.nan
+        mn_value[n] = math.nan
+        if found == K.OPTIMAL and do_min_normal:
+            mn_status[n] = _min_normal(
+                u, start, A, r, w_r, models, mu[n], f_max[n], ipm_ws, barrier_ws
+            )
+            K.x_from_u(u, models, mu[n], mu_t[n], mn_x[n])
+            mn_value[n] = K.normal_sum(u, models, mu[n])
