@@ -37,7 +37,7 @@ DECIDED = 1e-6
 #: residual (relative to 1 + ‖c‖∞) below which the duality gap bounds the error.
 IPM_MAX_ITER, IPM_STEP, IPM_DUAL_TOL = 60, 0.99, 1e-12
 #: One-sided Jacobi: sweeps, and the relative off-diagonal size that counts as orthogonal.
-JACOBI_SWEEPS, JACOBI_TOL = 60, 1e-15
+JACOBI_SWEEPS, JACOBI_TOL = 60, 1e-12
 
 
 # --- rank and σ_min ---------------------------------------------------------------------
@@ -75,23 +75,30 @@ def _rows(G, G_u, gram, A, w, w_r):
 
 @njit(cache=True, error_model="numpy")
 def sigma_min(G, scale, B):
-    """σ_min of diag(1, 1, 1, 1/L, 1/L, 1/L) G (L = ``scale``) by one-sided Jacobi (Hestenes)
-    on its six rows, copied into B: the rows are rotated pairwise until orthogonal, and the
-    singular values are then their norms, each to a few ulps relative to σ_max."""
+    """σ_min of diag(1, 1, 1, 1/L, 1/L, 1/L) G (L = ``scale``, G of rank 6) by one-sided Jacobi
+    (Hestenes) on its six rows, copied into B (7 × m; row 6 keeps the squared row norms,
+    refreshed each sweep and updated by each rotation): the rows are rotated pairwise until
+    every pair's cosine is ≤ JACOBI_TOL, which bounds the relative error of every σ² by
+    5·JACOBI_TOL (Demmel–Veselić); the singular values are then the row norms."""
     m = G.shape[1]
+    norms = B[6]
     for i in range(6):
         f = 1.0 if i < 3 else 1.0 / scale
         for c in range(m):
             B[i, c] = G[i, c] * f
     for _ in range(JACOBI_SWEEPS):
+        for i in range(6):
+            total = 0.0
+            for c in range(m):
+                total += B[i, c] * B[i, c]
+            norms[i] = total
         rotated = False
         for p in range(5):
             for q in range(p + 1, 6):
-                alpha = beta = gamma = 0.0
+                gamma = 0.0
                 for c in range(m):
-                    alpha += B[p, c] * B[p, c]
-                    beta += B[q, c] * B[q, c]
                     gamma += B[p, c] * B[q, c]
+                alpha, beta = norms[p], norms[q]
                 if not abs(gamma) > JACOBI_TOL * math.sqrt(alpha * beta):
                     continue
                 rotated = True
@@ -103,15 +110,16 @@ def sigma_min(G, scale, B):
                     x, y = B[p, c], B[q, c]
                     B[p, c] = cos * x - sin * y
                     B[q, c] = sin * x + cos * y
+                norms[p], norms[q] = alpha - t * gamma, beta + t * gamma
         if not rotated:
             break
     best = math.inf
     for i in range(6):
-        s = 0.0
+        total = 0.0
         for c in range(m):
-            s += B[i, c] * B[i, c]
-        best = min(best, math.sqrt(s))
-    return best
+            total += B[i, c] * B[i, c]
+        best = min(best, total)
+    return math.sqrt(best)
 
 
 # --- a primal–dual interior-point method on second-order cones ---------------------------
@@ -349,6 +357,83 @@ def conic_ipm(
 
 
 @njit(cache=True, error_model="numpy")
+def null_space_qr(A, r, rhs, models, Z, u0, real, M, X):
+    """Z[:, :dim] ← an orthonormal basis of {u : A u = 0, pads 0} and u0 ← the least-norm
+    solution of A u = rhs, from one Householder QR Aᵀ = QR on the real columns of A:
+    Z = the last dim columns of Q, u0 = Q₁R₁⁻ᵀ rhs (only those columns of Q are formed).
+    Returns dim, or −1 when the rows are not independent (a pivot ≤ 1e-12 of A's largest
+    entry, the rule of :func:`grasp_forces.kernels.null_space`). ``real`` (4k ints), M (4k × r)
+    and X (4k × 4k) are scratch; the reflectors are kept in M below its diagonal and in X."""
+    k = models.shape[0]
+    m = 0
+    for i in range(k):
+        for j in range(U):
+            if j == 0 or (models[i] == K.PCWF and j < 3) or models[i] == K.SF:
+                real[m] = U * i + j
+                m += 1
+    if r > m:
+        return -1
+    scale = 0.0
+    for c in range(m):
+        for i in range(r):
+            M[c, i] = A[i, real[c]]
+            scale = max(scale, abs(M[c, i]))
+    dim = m - r
+    # Reflector j (a unit vector v, zero above j) in column dim + 1 + j of X.
+    for j in range(r):
+        norm = 0.0
+        for c in range(j, m):
+            norm += M[c, j] * M[c, j]
+        norm = math.sqrt(norm)
+        if not norm > 1e-12 * scale:
+            return -1
+        alpha = -norm if M[j, j] >= 0.0 else norm
+        v = dim + 1 + j
+        X[j, v] = M[j, j] - alpha
+        length = X[j, v] * X[j, v]
+        for c in range(j + 1, m):
+            X[c, v] = M[c, j]
+            length += M[c, j] * M[c, j]
+        length = 1.0 / math.sqrt(length)
+        for c in range(j, m):
+            X[c, v] *= length
+        for col in range(j, r):
+            total = 0.0
+            for c in range(j, m):
+                total += X[c, v] * M[c, col]
+            for c in range(j, m):
+                M[c, col] -= 2.0 * X[c, v] * total
+    # Columns 0 … dim − 1 of X: e_{r + l}; column dim: [R₁⁻ᵀ rhs; 0]; then H_0 ⋯ H_{r−1} on each.
+    for l in range(dim + 1):
+        for c in range(m):
+            X[c, l] = 0.0
+    for l in range(dim):
+        X[r + l, l] = 1.0
+    for i in range(r):
+        total = rhs[i]
+        for l in range(i):
+            total -= M[l, i] * X[l, dim]
+        X[i, dim] = total / M[i, i]
+    for j in range(r - 1, -1, -1):
+        v = dim + 1 + j
+        for l in range(dim + 1):
+            total = 0.0
+            for c in range(j, m):
+                total += X[c, v] * X[c, l]
+            for c in range(j, m):
+                X[c, l] -= 2.0 * X[c, v] * total
+    for c in range(u0.shape[0]):
+        u0[c] = 0.0
+        for l in range(dim):
+            Z[c, l] = 0.0
+    for c in range(m):
+        u0[real[c]] = X[c, dim]
+        for l in range(dim):
+            Z[real[c], l] = X[c, l]
+    return dim
+
+
+@njit(cache=True, error_model="numpy")
 def cone_rows(models, mu, f_max, cones):
     """The cone offsets of the rows of :func:`conic_rows` (one cone per contact: (a, v) of its
     model, then one ray per finite f_max) into ``cones``; returns (rows, cones)."""
@@ -407,12 +492,12 @@ def combine(u0, Z, dim, y, u):
 
 # --- starts ---------------------------------------------------------------------------------
 @njit(cache=True)
-def squeeze_internal(start, u_p, u_int, t_int, models, mu, f_max):
+def squeeze_internal(start, u_p, u_int, t_int, models, mu, f_max, no_limits):
     """start ← u_p + s u_int, u_int an internal force t_int > 0 inside every cone: the cones'
     slack is superadditive, so s > −slack(u_p)/t_int is strictly inside them; from twice that,
     s doubles while Φ decreases (f_max may end it). False when no such s keeps f_n < f_max."""
     size = start.shape[0]
-    slack = K.min_slack(u_p, 0.0, models, mu, np.full(models.shape[0], math.inf), math.inf)
+    slack = K.min_slack(u_p, 0.0, models, mu, no_limits, math.inf)
     largest_p, largest_i = 0.0, 0.0
     for c in range(size):
         largest_p = max(largest_p, abs(u_p[c]))
@@ -438,7 +523,7 @@ def squeeze_internal(start, u_p, u_int, t_int, models, mu, f_max):
 @njit(cache=True)
 def ipm_workspace(k):
     """Scratch of :func:`conic_ipm` for up to k soft-finger contacts with f_max: (h, Mᵀ, c,
-    cone offsets, z, V, W⁻¹Mᵀ, H, N)."""
+    cone offsets, z, V, W⁻¹Mᵀ, H, N), then that of :func:`null_space_qr`."""
     rows, n = 5 * k, U * k + 1
     return (
         np.zeros(rows),
@@ -450,6 +535,9 @@ def ipm_workspace(k):
         np.zeros((n, rows)),
         np.zeros((n, n)),
         np.zeros((3, n)),
+        np.zeros(U * k, dtype=np.int64),
+        np.zeros((U * k, 7)),
+        np.zeros((U * k, U * k + 8)),
     )
 
 
@@ -472,46 +560,49 @@ def barrier_workspace(k):
 
 
 @njit(cache=True)
-def _margin(u, u0, A, r, rhs, models, mu, ipm_ws, barrier_ws, S, lam):
+def _margin(u, u0, A, r, rhs, models, mu, no_limits, ipm_ws, barrier_ws):
     """The internal-force margin max t (A u = rhs, Σ f_n = 1 among the rows, cones shifted by
     t), u ← its maximiser: the interior-point method, the barrier method where it fails.
-    −inf when no u has A u = rhs, NaN when neither method converged."""
-    no_limits = np.full(models.shape[0], math.inf)
-    Z, Q = barrier_ws[5], barrier_ws[6]
-    h, MT, c, cones, z, V, WMT, H, N = ipm_ws
-    ok, t0 = K._start(u0, A, r, rhs, models, mu, no_limits, math.inf, S, lam)
-    if not ok:
+    −inf when no u has A u = rhs, NaN when neither method converged. ``no_limits``: k infs."""
+    Z = barrier_ws[5]
+    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws
+    dim = null_space_qr(A, r, rhs, models, Z, u0, real, Mq, X)
+    if dim < 0:
         return -math.inf
-    dim = K.null_space(A, r, models, Z, Q)
-    if dim >= 0:
-        m_c, n_cones = cone_rows(models, mu, no_limits, cones)
-        n = conic_rows(u0, Z, dim, True, 0.0, models, mu, no_limits, h, MT)
-        z[:n] = 0.0
-        c[:n] = 0.0
-        z[dim] = t0
-        c[dim] = -1.0
-        status, _, _ = conic_ipm(
-            z,
-            n,
-            h,
-            m_c,
-            MT,
-            c,
-            0.0,
-            cones,
-            n_cones,
-            MARGIN_ABS,
-            MARGIN_REL,
-            -K.CLOSURE_TOL,
-            IPM_MAX_ITER,
-            V,
-            WMT,
-            H,
-            N,
-        )
-        if status == K.OPTIMAL:
-            combine(u0, Z, dim, z, u)
-            return z[dim]
+    # A t below every cone slack of the least-norm u0 (that of kernels._start).
+    slack = K.min_slack(u0, 0.0, models, mu, no_limits, math.inf)
+    largest = 0.0
+    for value in u0:
+        largest = max(largest, abs(value))
+    t0 = slack - 0.5 * abs(slack) - 1e-3 * (largest + 1e-300)
+    m_c, n_cones = cone_rows(models, mu, no_limits, cones)
+    n = conic_rows(u0, Z, dim, True, 0.0, models, mu, no_limits, h, MT)
+    z[:n] = 0.0
+    c[:n] = 0.0
+    z[dim] = t0
+    c[dim] = -1.0
+    status, _, _ = conic_ipm(
+        z,
+        n,
+        h,
+        m_c,
+        MT,
+        c,
+        0.0,
+        cones,
+        n_cones,
+        MARGIN_ABS,
+        MARGIN_REL,
+        -K.CLOSURE_TOL,
+        IPM_MAX_ITER,
+        V,
+        WMT,
+        H,
+        N,
+    )
+    if status == K.OPTIMAL:
+        combine(u0, Z, dim, z, u)
+        return z[dim]
     u[:] = u0
     tau = K.barrier_degree(models, no_limits, False) / (abs(t0) + 1e-3)
     status, t, _, _ = K.barrier_solve(
@@ -540,11 +631,14 @@ def _margin(u, u0, A, r, rhs, models, mu, ipm_ws, barrier_ws, S, lam):
 def _min_normal(u, start, A, r, w_r, models, mu, f_max, ipm_ws, barrier_ws):
     """min Σ f_n with A u = w_r from the strictly feasible ``start``, u ← the forces: the
     interior-point method, the barrier method where it fails. Returns the status."""
-    Z, Q = barrier_ws[5], barrier_ws[6]
-    h, MT, c, cones, z, V, WMT, H, N = ipm_ws
-    dim = K.null_space(A, r, models, Z, Q)
+    Z = barrier_ws[5]
+    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws
+    dim = null_space_qr(A, r, w_r, models, Z, u, real, Mq, X)
     if dim < 0:
         return K.INFEASIBLE
+    if dim == 0:  # the one solution of A u = w_r
+        u[:] = start
+        return K.OPTIMAL
     m_c, n_cones = cone_rows(models, mu, f_max, cones)
     n = conic_rows(start, Z, dim, False, 0.0, models, mu, f_max, h, MT)
     for j in range(n):
@@ -684,7 +778,7 @@ def evaluate_batch(
     for i in range(k):
         m += K.X_DIMS[models[i]]
     frames = np.zeros((k, 3, 3))
-    G, G_u, B = np.zeros((6, m)), np.zeros((6, size)), np.zeros((6, m))
+    G, G_u, B = np.zeros((6, m)), np.zeros((6, size)), np.zeros((7, m))
     gram = np.zeros((6, 6))
     A = np.zeros((7, size))
     rhs, w_r = np.zeros(7), np.zeros(6)
@@ -699,6 +793,7 @@ def evaluate_batch(
     K_, sol = np.zeros((size + 7, size + 7)), np.zeros(size + 7)
     ipm_ws = ipm_workspace(k)
     barrier_ws = barrier_workspace(k)
+    no_limits = np.full(k, math.inf)
     g, H, d, trial = barrier_ws[0], barrier_ws[1], barrier_ws[3], barrier_ws[4]
     for n in range(n_grasps):
         largest = 0.0
@@ -717,7 +812,7 @@ def evaluate_batch(
             A[r, U * i] = 1.0 / K.mu_a(models[i], mu[n, i])
         rhs[:r] = 0.0
         rhs[r] = 1.0
-        t = _margin(u_int, u0, A, r + 1, rhs, models, mu[n], ipm_ws, barrier_ws, S, lam)
+        t = _margin(u_int, u0, A, r + 1, rhs, models, mu[n], no_limits, ipm_ws, barrier_ws)
         margin[n] = t
         if not (do_bhm or do_min_normal):
             continue
@@ -735,7 +830,7 @@ def evaluate_batch(
             if (
                 t > 0.0
                 and K.least_norm(A, r, w_r, S, lam, u_p)
-                and squeeze_internal(start, u_p, u_int, t, models, mu[n], f_max[n])
+                and squeeze_internal(start, u_p, u_int, t, models, mu[n], f_max[n], no_limits)
             ):
                 found = K.OPTIMAL
             if found != K.OPTIMAL:
