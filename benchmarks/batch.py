@@ -1,7 +1,7 @@
 """``cosam bench batch``: :func:`grasp_forces.batch.evaluate` against the per-grasp loop, in one run.
 
-Per k (point contacts with friction, μ = 0.5, on a ball of radius 50 mm) the grasps are
-drawn at random — uniform contact directions, so about half are not force closure —
+Per k and contact model (point contacts with friction or soft fingers, μ = 0.5, μ_t =
+5 mm, on a ball of radius 50 mm) the grasps are drawn at random — uniform contact directions, so about half are not force closure —
 plus a tenth with collinear contacts, and the wrench is the weight of 1 kg plus a random
 load. Timed, each over all N grasps: the batch call for the verdict and margin (with
 σ_min), for the BHM forces alone and for the min-Σf_n forces alone; and the per-grasp
@@ -27,6 +27,8 @@ from grasp_forces.batch import evaluate
 
 #: The load: the weight of 1 kg plus a random force (N) and moment (N·m) of these scales.
 WRENCH_SCALE = np.array([2.0, 2.0, 2.0, 0.05, 0.05, 0.05])
+#: Friction coefficient, and the soft fingers' torsional μ_t (m).
+MU, TORSIONAL_MU = 0.5, 0.005
 
 
 def grasps(rng: np.random.Generator, n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -51,12 +53,20 @@ def _rate(n: int, seconds: float) -> float:
     return n / seconds if seconds > 0 else math.inf
 
 
-def measure(k: int, n: int, seed: int = 0) -> dict:
+def measure(k: int, n: int, model: str = "pcwf", seed: int = 0) -> dict:
     """One record: grasps per second of each batch call and of the per-grasp loop, and the checks."""
     rng = np.random.default_rng([seed, k])
     positions, normals = grasps(rng, n, k)
     wrench = np.array([0.0, 0.0, 9.81, 0.0, 0.0, 0.0]) + WRENCH_SCALE * rng.normal(size=6)
-    evaluate(positions[:2], normals[:2], wrench=wrench)  # compiled, or loaded from the cache
+    torsional = TORSIONAL_MU if model == "sf" else None
+    contacts: dict[str, Any] = {"mu": MU, "model": model, "torsional_mu": torsional}
+
+    def grasp(i: int) -> Grasp:
+        return Grasp.from_arrays(positions[i], normals[i], **contacts)
+
+    # Compiled (or loaded from the cache), and the per-grasp backends imported, before timing.
+    evaluate(positions[:2], normals[:2], wrench=wrench, **contacts)
+    solve(grasp(0), wrench, "socp", "min_normal")
     timed, results = {}, {}
     calls: tuple[tuple[str, dict[str, Any]], ...] = (
         ("closure", {}),
@@ -65,7 +75,7 @@ def measure(k: int, n: int, seed: int = 0) -> dict:
     )
     for key, kwargs in calls:
         start = time.perf_counter()
-        results[key] = evaluate(positions, normals, **kwargs)
+        results[key] = evaluate(positions, normals, **contacts, **kwargs)
         timed[key] = time.perf_counter() - start
     closure = results["closure"].closure
     margins = results["closure"].margin
@@ -83,20 +93,18 @@ def measure(k: int, n: int, seed: int = 0) -> dict:
     }
     for i in range(n):
         start = time.perf_counter()
-        grasp = Grasp.from_arrays(positions[i], normals[i], 0.5)
-        verdict = grasp.force_closure()
-        margin = grasp.internal_force_margin() if grasp.rank == 6 else math.nan
-        grasp.sigma_min()
+        one = grasp(i)
+        verdict = one.force_closure()
+        margin = one.internal_force_margin() if one.rank == 6 else math.nan
+        one.sigma_min()
         loop["closure"] += time.perf_counter() - start
         start = time.perf_counter()
-        solve(Grasp.from_arrays(positions[i], normals[i], 0.5), wrench, "bhm-newton")
+        solve(grasp(i), wrench, "bhm-newton")
         loop["bhm"] += time.perf_counter() - start
         # The check against a tight solve: solve()'s default test stops within ~1e-6 of the optimum.
-        reference = solve(
-            Grasp.from_arrays(positions[i], normals[i], 0.5), wrench, "bhm-newton", tol=1e-12
-        )
+        reference = solve(grasp(i), wrench, "bhm-newton", tol=1e-12)
         start = time.perf_counter()
-        socp = solve(Grasp.from_arrays(positions[i], normals[i], 0.5), wrench, "socp", "min_normal")
+        socp = solve(grasp(i), wrench, "socp", "min_normal")
         loop["min_normal"] += time.perf_counter() - start
         checks["verdicts_differ"] += int(verdict != closure[i])
         if math.isfinite(margin):
@@ -111,7 +119,7 @@ def measure(k: int, n: int, seed: int = 0) -> dict:
             checks["min_normal_value_rel_max"] = max(
                 checks["min_normal_value_rel_max"], float(error)
             )
-    record = {"k": k, "model": "pcwf", "grasps": n, "force_closure_share": float(closure.mean())}
+    record = {"k": k, "model": model, "grasps": n, "force_closure_share": float(closure.mean())}
     for key, seconds in timed.items():
         record[f"batch_{key}_per_s"] = _rate(n, seconds)
         record[f"loop_{key}_per_s"] = _rate(n, loop[key])
@@ -119,15 +127,18 @@ def measure(k: int, n: int, seed: int = 0) -> dict:
     return record | checks
 
 
-def run(ks=(3, 4), n: int = 10000, progress: bool = True) -> list[dict]:
+def run(ks=(3, 4), n: int = 10000, models=("pcwf",), progress: bool = True) -> list[dict]:
     from tqdm import tqdm
 
-    return [measure(k, n) for k in tqdm(ks, desc="bench batch", disable=None if progress else True)]
+    cases = [(k, model) for model in models for k in ks]
+    bar = tqdm(cases, desc="bench batch", disable=None if progress else True)
+    return [measure(k, n, model) for k, model in bar]
 
 
 def table(records: list[dict]) -> str:
     header = [
-        "k (PCWF)",
+        "k",
+        "model",
         "grasps",
         "force closure",
         "verdict + margin /s (loop)",
@@ -149,6 +160,7 @@ def table(records: list[dict]) -> str:
         rows.append(
             [
                 r["k"],
+                r["model"].upper(),
                 r["grasps"],
                 f"{r['force_closure_share']:.0%}",
                 *rates,

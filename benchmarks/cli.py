@@ -145,9 +145,14 @@ def run_batch(args: argparse.Namespace) -> int:
     if args.grasps < 1:
         raise ValueError(f"--grasps: must be ≥ 1, got {args.grasps}")
     info, text = _machine()
+    models = _names(args.models)
+    unknown = set(models) - {"pcwf", "sf"}
+    if unknown or not models:
+        raise ValueError(f"--models: expected pcwf and/or sf, got {args.models!r}")
     records = batch.run(
         ks[:1] if args.quick else ks,
         200 if args.quick else args.grasps,
+        models[:1] if args.quick else models,
         progress=not args.no_progress,
     )
     paths = batch.write(records, info, text, args.out, args.json)
@@ -186,7 +191,7 @@ def run_all(args: argparse.Namespace) -> int:
         (run_solvers, {"k": None, "methods": None, "peers": False}),
         (run_solvers, {"k": None, "methods": None, "peers": True}),
         (run_projection, {"k_max": 10}),
-        (run_batch, {"k": "3,4", "grasps": 10000}),
+        (run_batch, {"k": "3,4", "grasps": 10000, "models": "pcwf"}),
         (run_loop, {"methods": "bhm-newton,socp", "duration": 2.0}),
     ):
         func(argparse.Namespace(**vars(args), json=None, **extra))
@@ -248,6 +253,11 @@ def add_parser(subparsers) -> None:
     batch.add_argument("--k", default="3,4", help="comma-separated contact counts (default 3,4)")
     batch.add_argument(
         "--grasps", type=int, default=10000, help="grasps per k (default 10000; 200 with --quick)"
+    )
+    batch.add_argument(
+        "--models",
+        default="pcwf",
+        help="comma-separated contact models, pcwf and/or sf (default pcwf)",
     )
     batch.set_defaults(func=run_batch)
 

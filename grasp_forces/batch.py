@@ -239,6 +239,7 @@ def evaluate(
             soft,
             method="bhm-newton",
             objective="bhm",
+            tol=BK.BHM_FINAL_TOL,
         )
     if forces and min_normal:
         _resolve_per_grasp(
@@ -290,9 +291,11 @@ def _resolve_per_grasp(
     soft,
     method: str,
     objective: str,
+    **options,
 ) -> None:
-    """Solve the rows whose kernel status is not optimal with ``solve(method, objective)``
-    and write its answer (x, objective value, status code, iterations) into the arrays."""
+    """Solve the rows whose kernel status is neither optimal nor a proven infeasible with
+    ``solve(method, objective, **options)`` and write its answer (x, objective value, status
+    code, iterations) into the arrays."""
     from grasp_forces.api import solve
     from grasp_forces.grasp import Grasp
 
@@ -306,7 +309,7 @@ def _resolve_per_grasp(
             torsional_mu=[float(t) if s else None for t, s in zip(mu_t[row], soft)],
             f_max=[float(f) if np.isfinite(f) else None for f in limits[row]],
         )
-        sol = solve(grasp, W[row], method=method, objective=objective)
+        sol = solve(grasp, W[row], method=method, objective=objective, **options)
         status = str(sol.status) if str(sol.status) in STATUS_NAMES else "error"
         codes[row] = STATUS_NAMES.index(status)
         x[row] = sol.x if np.all(np.isfinite(sol.x)) else np.nan

@@ -34,8 +34,9 @@ BHM_FINAL_TOL = 1e-12
 #: boundary the per-grasp API's own tolerances decide, and the row is solved by it.
 DECIDED = 1e-6
 #: Interior-point iterations, the fraction of the step to the cone boundary, and the dual
-#: residual (relative to 1 + ‖c‖∞) below which the duality gap bounds the error.
-IPM_MAX_ITER, IPM_STEP, IPM_DUAL_TOL = 60, 0.99, 1e-12
+#: residual (relative to 1 + ‖c‖∞ + ‖λ‖∞, the size of its terms) below which the duality
+#: gap sᵀλ + |r_dᵀz| bounds the error (to first order in the residual).
+IPM_MAX_ITER, IPM_STEP, IPM_DUAL_TOL = 60, 0.99, 1e-9
 #: One-sided Jacobi: sweeps, and the relative off-diagonal size that counts as orthogonal.
 JACOBI_SWEEPS, JACOBI_TOL = 60, 1e-12
 
@@ -241,7 +242,24 @@ def _direction(MT, WMT, H, n, m_c, V, N, dz, cones, n_cones):
 
 @njit(cache=True, error_model="numpy")
 def conic_ipm(
-    z, n, h, m_c, MT, c, offset, cones, n_cones, gap_abs, gap_rel, decide, max_iter, V, WMT, H, N
+    z,
+    n,
+    h,
+    m_c,
+    MT,
+    c,
+    offset,
+    cones,
+    n_cones,
+    gap_abs,
+    gap_rel,
+    decide,
+    decide_only,
+    max_iter,
+    V,
+    WMT,
+    H,
+    N,
 ):
     """min cᵀz (z: the first n entries) subject to s = h + M z in a product of second-order
     cones (rows ``cones[i]:cones[i + 1]`` of the m_c, a ray when one row), from a strictly
@@ -251,9 +269,11 @@ def conic_ipm(
     CVXOPT's coneqp, eliminated to the n × n system MᵀW⁻²M): s is kept exactly h + Mz, so
     the iterates stay primal feasible and cᵀz bounds the optimum from above; the dual
     λ ∈ K starts as a multiple of the cones' identities and its residual c − Mᵀλ shrinks
-    by 1 − α per step. Converged when that residual is below IPM_DUAL_TOL (1 + ‖c‖∞) and
+    by 1 − α per step. Converged when that residual is below IPM_DUAL_TOL (1 + ‖c‖∞ + ‖λ‖∞) and
     the duality gap sᵀλ + |r_dᵀz| ≤ gap_abs + gap_rel·|value|, value = ``offset`` + cᵀz,
     and the optimum's value is proven on one side of ``decide`` (NaN: no side asked).
+    ``decide_only``: stop (OPTIMAL) at the first iterate with value < ``decide``, or
+    (INFEASIBLE) once the optimum is proven ≥ ``decide``, whatever the accuracy.
     MT holds Mᵀ (rows: the n columns of M); V (12 rows), WMT, H and N (3 rows) are scratch.
     Returns (status, iterations, gap).
     """
@@ -287,14 +307,23 @@ def conic_ipm(
             N[RD, j] = total
             residual = max(residual, abs(total))
             slack += total * z[j]
-        complementarity = 0.0
+        complementarity, lam_max = 0.0, 0.0
         for i in range(m_c):
             complementarity += V[S_, i] * V[LAM, i]
+            lam_max = max(lam_max, abs(V[LAM, i]))
         gap = complementarity + abs(slack)
-        accurate = gap <= gap_abs + gap_rel * abs(value)
-        decided = math.isnan(decide) or value < decide or value - gap >= decide
-        if residual <= IPM_DUAL_TOL * (1.0 + c_max) and accurate and decided:
-            return K.OPTIMAL, iteration, gap
+        size = 1.0 + c_max + lam_max
+        dual = residual <= IPM_DUAL_TOL * size
+        if decide_only:
+            if value < decide:
+                return K.OPTIMAL, iteration, gap
+            if dual and value - gap >= decide:
+                return K.INFEASIBLE, iteration, gap
+        else:
+            accurate = gap <= gap_abs + gap_rel * abs(value)
+            decided = math.isnan(decide) or value < decide or value - gap >= decide
+            if dual and accurate and decided:
+                return K.OPTIMAL, iteration, gap
         if iteration == max_iter:
             break
         mu = complementarity / n_cones
@@ -434,9 +463,10 @@ def null_space_qr(A, r, rhs, models, Z, u0, real, M, X):
 
 
 @njit(cache=True, error_model="numpy")
-def cone_rows(models, mu, f_max, cones):
+def cone_rows(models, mu, f_max, cap, cones):
     """The cone offsets of the rows of :func:`conic_rows` (one cone per contact: (a, v) of its
-    model, then one ray per finite f_max) into ``cones``; returns (rows, cones)."""
+    model, then one ray per finite f_max and one for a finite cap) into ``cones``; returns
+    (rows, cones)."""
     k = models.shape[0]
     rows, n_cones = 0, 0
     for i in range(k):
@@ -448,21 +478,26 @@ def cone_rows(models, mu, f_max, cones):
             cones[n_cones] = rows
             rows += 1
             n_cones += 1
+    if cap < math.inf:
+        cones[n_cones] = rows
+        rows += 1
+        n_cones += 1
     cones[n_cones] = rows
     return rows, n_cones
 
 
 @njit(cache=True, error_model="numpy")
-def conic_rows(u0, Z, dim, with_t, widen, models, mu, f_max, h, MT):
-    """s = h + M z for u = u0 + Z y (z = (y, t) ``with_t``): per contact (a − t + widen, v) and
-    f_max − a/μ_a − t + widen ≥ 0 where f_max is finite, in the order of :func:`cone_rows`."""
+def conic_rows(u0, Z, dim, with_t, cap, models, mu, f_max, h, MT):
+    """s = h + M z for u = u0 + Z y (z = (y, t) ``with_t``): per contact (a − t, v), then
+    f_max − a/μ_a − t ≥ 0 where f_max is finite and cap − t ≥ 0 where ``cap`` is, in the
+    order of :func:`cone_rows`; returns the length of z."""
     k = models.shape[0]
     n = dim + 1 if with_t else dim
     row = 0
     for i in range(k):
         b = U * i
         for j in range(1 if models[i] == K.FP else (3 if models[i] == K.PCWF else 4)):
-            h[row] = u0[b + j] + (widen if j == 0 else 0.0)
+            h[row] = u0[b + j]
             for l in range(dim):
                 MT[l, row] = Z[b + j, l]
             if with_t:
@@ -471,12 +506,17 @@ def conic_rows(u0, Z, dim, with_t, widen, models, mu, f_max, h, MT):
     for i in range(k):
         if f_max[i] < math.inf:
             m = K.mu_a(models[i], mu[i])
-            h[row] = f_max[i] - u0[U * i] / m + widen
+            h[row] = f_max[i] - u0[U * i] / m
             for l in range(dim):
                 MT[l, row] = -Z[U * i, l] / m
             if with_t:
                 MT[dim, row] = -1.0
             row += 1
+    if cap < math.inf:
+        h[row] = cap
+        for l in range(dim):
+            MT[l, row] = 0.0
+        MT[dim, row] = -1.0
     return n
 
 
@@ -524,12 +564,12 @@ def squeeze_internal(start, u_p, u_int, t_int, models, mu, f_max, no_limits):
 def ipm_workspace(k):
     """Scratch of :func:`conic_ipm` for up to k soft-finger contacts with f_max: (h, Mᵀ, c,
     cone offsets, z, V, W⁻¹Mᵀ, H, N), then that of :func:`null_space_qr`."""
-    rows, n = 5 * k, U * k + 1
+    rows, n = 5 * k + 1, U * k + 1
     return (
         np.zeros(rows),
         np.zeros((n, rows)),
         np.zeros(n),
-        np.zeros(2 * k + 1, dtype=np.int64),
+        np.zeros(2 * k + 2, dtype=np.int64),
         np.zeros(n),
         np.zeros((12, rows)),
         np.zeros((n, rows)),
@@ -560,6 +600,57 @@ def barrier_workspace(k):
 
 
 @njit(cache=True)
+def _below(u, models, mu, f_max, cap):
+    """A t strictly below every cone slack of u and below ``cap`` (the rule of kernels._start)."""
+    slack = K.min_slack(u, 0.0, models, mu, f_max, cap)
+    largest = 0.0
+    for value in u:
+        largest = max(largest, abs(value))
+    return slack - 0.5 * abs(slack) - 1e-3 * (largest + (0.0 if cap == math.inf else cap) + 1e-300)
+
+
+@njit(cache=True)
+def _feasible_start(start, A, r, w_r, models, mu, f_max, scale, ipm_ws, Z):
+    """start ← u with A u = w_r strictly inside every cone and below f_max: phase one by the
+    interior-point method on max t (every cone shifted by t, t ≤ ``scale`` = 1 + ‖w‖),
+    stopped at the first iterate with t > CLOSURE_TOL · scale. Returns (status, bound):
+    OPTIMAL (found), INFEASIBLE with the proven bound max t ≤ bound, or ERROR (not decided)."""
+    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws
+    dim = null_space_qr(A, r, w_r, models, Z, start, real, Mq, X)
+    if dim < 0:
+        return K.ERROR, math.nan
+    m_c, n_cones = cone_rows(models, mu, f_max, scale, cones)
+    n = conic_rows(start, Z, dim, True, scale, models, mu, f_max, h, MT)
+    z[:n] = 0.0
+    c[:n] = 0.0
+    z[dim] = _below(start, models, mu, f_max, scale)
+    c[dim] = -1.0
+    status, _, gap = conic_ipm(
+        z,
+        n,
+        h,
+        m_c,
+        MT,
+        c,
+        0.0,
+        cones,
+        n_cones,
+        0.0,
+        0.0,
+        -K.CLOSURE_TOL * scale,
+        True,
+        IPM_MAX_ITER,
+        V,
+        WMT,
+        H,
+        N,
+    )
+    if status == K.OPTIMAL:
+        combine(start, Z, dim, z, start)
+    return status, z[dim] + gap
+
+
+@njit(cache=True)
 def _margin(u, u0, A, r, rhs, models, mu, no_limits, ipm_ws, barrier_ws):
     """The internal-force margin max t (A u = rhs, Σ f_n = 1 among the rows, cones shifted by
     t), u ← its maximiser: the interior-point method, the barrier method where it fails.
@@ -569,14 +660,9 @@ def _margin(u, u0, A, r, rhs, models, mu, no_limits, ipm_ws, barrier_ws):
     dim = null_space_qr(A, r, rhs, models, Z, u0, real, Mq, X)
     if dim < 0:
         return -math.inf
-    # A t below every cone slack of the least-norm u0 (that of kernels._start).
-    slack = K.min_slack(u0, 0.0, models, mu, no_limits, math.inf)
-    largest = 0.0
-    for value in u0:
-        largest = max(largest, abs(value))
-    t0 = slack - 0.5 * abs(slack) - 1e-3 * (largest + 1e-300)
-    m_c, n_cones = cone_rows(models, mu, no_limits, cones)
-    n = conic_rows(u0, Z, dim, True, 0.0, models, mu, no_limits, h, MT)
+    t0 = _below(u0, models, mu, no_limits, math.inf)
+    m_c, n_cones = cone_rows(models, mu, no_limits, math.inf, cones)
+    n = conic_rows(u0, Z, dim, True, math.inf, models, mu, no_limits, h, MT)
     z[:n] = 0.0
     c[:n] = 0.0
     z[dim] = t0
@@ -594,6 +680,7 @@ def _margin(u, u0, A, r, rhs, models, mu, no_limits, ipm_ws, barrier_ws):
         MARGIN_ABS,
         MARGIN_REL,
         -K.CLOSURE_TOL,
+        False,
         IPM_MAX_ITER,
         V,
         WMT,
@@ -639,8 +726,8 @@ def _min_normal(u, start, A, r, w_r, models, mu, f_max, ipm_ws, barrier_ws):
     if dim == 0:  # the one solution of A u = w_r
         u[:] = start
         return K.OPTIMAL
-    m_c, n_cones = cone_rows(models, mu, f_max, cones)
-    n = conic_rows(start, Z, dim, False, 0.0, models, mu, f_max, h, MT)
+    m_c, n_cones = cone_rows(models, mu, f_max, math.inf, cones)
+    n = conic_rows(start, Z, dim, False, math.inf, models, mu, f_max, h, MT)
     for j in range(n):
         z[j] = 0.0
         total = 0.0
@@ -660,6 +747,7 @@ def _min_normal(u, start, A, r, w_r, models, mu, f_max, ipm_ws, barrier_ws):
         0.0,
         VALUE_REL,
         math.nan,
+        False,
         IPM_MAX_ITER,
         V,
         WMT,
@@ -834,22 +922,26 @@ def evaluate_batch(
             ):
                 found = K.OPTIMAL
             if found != K.OPTIMAL:
-                found, bound = K.phase_one(
-                    start,
-                    u,
-                    A,
-                    r,
-                    w_r,
-                    models,
-                    mu[n],
-                    f_max[n],
-                    scale,
-                    K.CLOSURE_TOL * scale,
-                    1.0,
-                    S,
-                    lam,
-                    *barrier_ws,
+                found, bound = _feasible_start(
+                    start, A, r, w_r, models, mu[n], f_max[n], scale, ipm_ws, barrier_ws[5]
                 )
+                if found != K.OPTIMAL and found != K.INFEASIBLE:
+                    found, bound = K.phase_one(
+                        start,
+                        u,
+                        A,
+                        r,
+                        w_r,
+                        models,
+                        mu[n],
+                        f_max[n],
+                        scale,
+                        K.CLOSURE_TOL * scale,
+                        1.0,
+                        S,
+                        lam,
+                        *barrier_ws,
+                    )
                 if found != K.OPTIMAL and (found != K.INFEASIBLE or bound > -band):
                     found = K.ERROR
         bhm_x[n, :] = math.nan

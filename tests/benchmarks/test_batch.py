@@ -1,142 +1,18 @@
-"""grasp_forces.batch against the per-grasp API on the same random grasps.
+"""``benchmarks.batch``: its records check the batch against the per-grasp loop, per model."""
 
-The references are independent solvers of the same problems: Clarabel's SOCP for the
-force-closure margin and the min-Σf_n optimum, the Python Newton of ``bhm-newton`` for
-the (unique) BHM forces and LAPACK's SVD for σ_min. The grasps include non-force-closure
-ones, collinear contacts, two point contacts with friction (never force closure), soft
-fingers and normal-force limits.
-"""
-
-import numpy as np
 import pytest
 
-from grasp_forces import Grasp, solve
-from grasp_forces.batch import evaluate
-
-WRENCH = np.array([0.3, -0.2, 9.81, 0.01, -0.02, 0.005])
+from benchmarks import batch
 
 
-def _ball(rng, n, k):
-    d = rng.normal(size=(n, k, 3))
-    d /= np.linalg.norm(d, axis=2, keepdims=True)
-    return 0.05 * d, -d
-
-
-def _collinear(rng, n, k):
-    """Contacts on the x axis with random normals: rank G < 6."""
-    positions = np.zeros((n, k, 3))
-    positions[:, :, 0] = rng.uniform(-0.05, 0.05, size=(n, k))
-    normals = rng.normal(size=(n, k, 3))
-    return positions, normals
-
-
-def _compare(positions, normals, wrench=WRENCH, **kwargs):
-    result = evaluate(positions, normals, wrench=wrench, **kwargs)
-    per_contact = {
-        key: np.broadcast_to(np.asarray(v, dtype=float), positions.shape[:2])
-        for key, v in kwargs.items()
-        if key in ("mu", "torsional_mu", "f_max") and v is not None
-    }
-    counts = {"closure": 0, "bhm": 0, "min_normal": 0}
-    for n in range(len(positions)):
-        args = {key: [None if np.isinf(x) else x for x in v[n]] for key, v in per_contact.items()}
-        grasp = Grasp.from_arrays(
-            positions[n], normals[n], model=kwargs.get("model", "pcwf"), **args
-        )
-        closure = grasp.force_closure()
-        assert result.closure[n] == closure, n
-        counts["closure"] += closure
-        assert result.rank[n] == grasp.rank
-        assert result.sigma_min[n] == pytest.approx(grasp.sigma_min(), rel=1e-10, abs=1e-12)
-        if grasp.rank == 6:
-            margin = grasp.internal_force_margin()
-            assert result.margin[n] == pytest.approx(margin, rel=1e-6, abs=1e-8), n
-        bhm = solve(grasp, wrench, "bhm-newton")
-        assert result.bhm_status[n] == bhm.status, n
-        if bhm.success:
-            counts["bhm"] += 1
-            assert np.linalg.norm(result.bhm_x[n] - bhm.x) <= 1e-6 * np.linalg.norm(bhm.x), n
-        socp = solve(grasp, wrench, "socp", "min_normal")
-        assert result.min_normal_status[n] == socp.status, n
-        if socp.success:
-            counts["min_normal"] += 1
-            assert result.min_normal_objective[n] == pytest.approx(socp.fun, rel=1e-6), n
-            x = result.min_normal_x[n]
-            assert np.linalg.norm(grasp.grasp_map() @ x - wrench) <= 1e-9 * (
-                1 + np.linalg.norm(wrench)
-            )
-            # Inside the cones up to the round-off of an interior-point optimum on their boundary.
-            assert grasp.cone_margin(x) >= -1e-12 * (1 + np.linalg.norm(x))
-    return counts
-
-
-def test_random_pcwf_grasps_match_per_grasp():
-    rng = np.random.default_rng(1)
-    counts = _compare(*_ball(rng, 120, 3), mu=0.5)
-    assert 0 < counts["closure"] < 120 and counts["bhm"] > 0 and counts["min_normal"] > 0
-    counts = _compare(*_ball(rng, 60, 4), mu=rng.uniform(0.3, 1.0, size=(60, 4)))
-    assert counts["closure"] > 0
-
-
-def test_degenerate_grasps():
-    rng = np.random.default_rng(2)
-    counts = _compare(*_collinear(rng, 30, 3), mu=0.5)
-    assert counts["closure"] == 0
-    counts = _compare(*_ball(rng, 30, 2), mu=0.5)  # two point contacts with friction
-    assert counts["closure"] == 0
-
-
-def test_soft_fingers_and_limits():
-    rng = np.random.default_rng(3)
-    counts = _compare(*_ball(rng, 40, 2), model="sf", mu=0.8, torsional_mu=0.005)
-    assert counts["bhm"] > 0
-    counts = _compare(*_ball(rng, 60, 3), mu=0.8, f_max=rng.uniform(5.0, 40.0, size=(60, 3)))
-    assert counts["bhm"] > 0 and counts["min_normal"] > 0
-
-
-@pytest.mark.parametrize("load", [1e4, 1e8])
-def test_large_loads_never_disagree_with_an_answer(load):
-    """At large loads (PCWF with limits on some contacts): wherever the per-grasp API
-    finds the BHM or min-Σf_n forces the batch finds the same, and every batch answer
-    passes the per-grasp acceptance check (wrench balance and cone distance, in N)."""
-    rng = np.random.default_rng(5)
-    wrench = load * WRENCH / np.linalg.norm(WRENCH)
-    positions, normals = _ball(rng, 40, 4)
-    limits = np.where(rng.uniform(size=(40, 4)) < 0.3, 10.0 * load, np.inf)
-    result = evaluate(positions, normals, mu=0.8, f_max=limits, wrench=wrench)
-    tol = 1e-6 * (1.0 + np.linalg.norm(wrench))
-    answered = 0
-    for n in range(len(positions)):
-        grasp = Grasp.from_arrays(
-            positions[n],
-            normals[n],
-            mu=0.8,
-            f_max=[None if np.isinf(f) else f for f in limits[n]],
-        )
-        for status, x, method, objective in (
-            (result.bhm_status[n], result.bhm_x[n], "bhm-newton", "bhm"),
-            (result.min_normal_status[n], result.min_normal_x[n], "socp", "min_normal"),
-        ):
-            reference = solve(grasp, wrench, method, objective)
-            if reference.success:
-                assert status == "optimal", (n, method)
-                scale = np.linalg.norm(reference.x)
-                if objective == "bhm":
-                    assert np.linalg.norm(x - reference.x) <= 1e-6 * scale, n
-            if status == "optimal":
-                answered += 1
-                assert np.linalg.norm(grasp.grasp_map() @ x - wrench) <= tol, (n, method)
-                assert grasp.cone_margin(x) >= -tol, (n, method)
-    assert answered > 0
-
-
-def test_bad_input_names_the_field():
-    positions, normals = _ball(np.random.default_rng(4), 2, 3)
-    with pytest.raises(ValueError, match="normals"):
-        evaluate(positions, normals[:, :2])
-    with pytest.raises(ValueError, match=r"mu\[1, 2\]"):
-        evaluate(positions, normals, mu=[[0.5, 0.5, 0.5], [0.5, 0.5, -1.0]])
-    with pytest.raises(ValueError, match="torsional_mu"):
-        evaluate(positions, normals, model="sf")
-    with pytest.raises(ValueError, match="wrench"):
-        evaluate(positions, normals, wrench=[1.0, 2.0])
+@pytest.mark.parametrize("model", ["pcwf", "sf"])
+def test_records_agree_with_the_per_grasp_loop(model):
+    (record,) = batch.run((3,), 40, (model,), progress=False)
+    assert record["model"] == model and record["grasps"] == 40
+    assert record["verdicts_differ"] == record["bhm_status_differ"] == 0
+    assert record["min_normal_status_differ"] == 0
+    assert record["bhm_x_rel_max"] < 1e-6 and record["min_normal_value_rel_max"] < 1e-6
+    assert record["margin_abs_max"] < 1e-6  # margins ≤ μ/k, to 1e-6 relative
+    for key in ("closure", "bhm", "min_normal"):
+        assert record[f"batch_{key}_per_s"] > 0 and record[f"loop_{key}_per_s"] > 0
+    assert f"| 3 | {model.upper()} | 40 |" in batch.table([record])

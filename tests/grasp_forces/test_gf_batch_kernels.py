@@ -1,0 +1,148 @@
+"""The compiled pieces of batch evaluation against independent references.
+
+The interior-point method against Clarabel on random second-order-cone programs, the
+one-sided Jacobi σ_min against LAPACK's SVD, and the QR null space and least-norm
+solution against their defining equations and numpy's pseudo-inverse.
+"""
+
+import itertools
+
+import clarabel
+import numpy as np
+import pytest
+from scipy import sparse
+
+from grasp_forces import batch_kernels as BK
+from grasp_forces import kernels as K
+
+#: Cone sizes of the random programs: three 3-cones, one 4-cone, two rays.
+DIMS = (3, 3, 3, 4, 1, 1)
+
+
+def _interior(rng, dims):
+    """A random point strictly inside the product of cones (a > ‖v‖ per cone)."""
+    parts = []
+    for d in dims:
+        v = rng.normal(size=d - 1)
+        parts.append(np.concatenate(([np.linalg.norm(v) + rng.uniform(0.1, 1.0)], v)))
+    return np.concatenate(parts)
+
+
+def _clarabel(c, h, M, dims):
+    """min cᵀz s.t. h + M z ∈ K by Clarabel: A z + s = b with A = −M, b = h."""
+    cones = [clarabel.NonnegativeConeT(1) if d == 1 else clarabel.SecondOrderConeT(d) for d in dims]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = 1e-11
+    n = M.shape[1]
+    solver = clarabel.DefaultSolver(
+        sparse.csc_matrix((n, n)), c, sparse.csc_matrix(-M), h, cones, settings
+    )
+    solution = solver.solve()
+    assert str(solution.status) == "Solved"
+    return solution.obj_val
+
+
+def _ipm(z, h, M, c, dims, decide=np.nan, decide_only=False):
+    m_c, n = M.shape
+    cones = np.concatenate(([0], np.cumsum(dims))).astype(np.int64)
+    V, WMT, H, N = np.zeros((12, m_c)), np.zeros((n, m_c)), np.zeros((n, n)), np.zeros((3, n))
+    return BK.conic_ipm(
+        z,
+        n,
+        h,
+        m_c,
+        np.ascontiguousarray(M.T),
+        c,
+        0.0,
+        cones,
+        len(dims),
+        0.0,
+        1e-10,
+        decide,
+        decide_only,
+        BK.IPM_MAX_ITER,
+        V,
+        WMT,
+        H,
+        N,
+    )
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_interior_point_method_matches_clarabel(seed):
+    """A bounded program (c = Mᵀλ₀, λ₀ inside the cones) with z = 0 strictly feasible."""
+    rng = np.random.default_rng(seed)
+    n = 5
+    m_c = sum(DIMS)
+    M = rng.normal(size=(m_c, n))
+    h = _interior(rng, DIMS)
+    c = M.T @ _interior(rng, DIMS)
+    z = np.zeros(n)
+    status, iterations, _ = _ipm(z, h, M, c, DIMS)
+    assert status == K.OPTIMAL and iterations < BK.IPM_MAX_ITER
+    reference = _clarabel(c, h, M, DIMS)
+    assert c @ z == pytest.approx(reference, rel=1e-8, abs=1e-9)
+    assert c @ z >= reference - 1e-9 * (1 + abs(reference))  # a feasible point: not below
+    s = h + M @ z
+    offsets = np.cumsum((0, *DIMS))
+    for lo, hi in itertools.pairwise(offsets):
+        assert s[lo] >= np.linalg.norm(s[lo + 1 : hi])
+
+
+def test_decide_only_stops_at_the_first_iterate_past_the_threshold():
+    """max t with t ≤ 1 and (a − t, v) in the cone: the optimum is t = 1 (cap); deciding
+    t > 0.5 stops at a feasible iterate with t > 0.5 without converging; deciding t > 2
+    proves t* ≤ 2 (INFEASIBLE, with a gap that bounds t*)."""
+    dims = (3, 1)
+    # z = (y, t); s = (2 + y₁ − t, y₁, y₂) and 1 − t.
+    M = np.array([[1.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+    h = np.array([2.0, 0.0, 0.0, 1.0])
+    c = np.array([0.0, 0.0, -1.0])
+    z = np.array([0.0, 0.0, -1.0])
+    status, _, _ = _ipm(z, h, M, c, dims, decide=-0.5, decide_only=True)
+    assert status == K.OPTIMAL and 0.5 < z[2] <= 1.0
+    z = np.array([0.0, 0.0, -1.0])
+    status, _, gap = _ipm(z, h, M, c, dims, decide=-2.0, decide_only=True)
+    assert status == K.INFEASIBLE and z[2] + gap <= 2.0 and z[2] + gap >= 1.0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_sigma_min_matches_lapack(seed):
+    """Random 6 × m maps, some ill-conditioned (a row scaled down), moments scaled by 1/L."""
+    rng = np.random.default_rng(seed)
+    for m in (6, 9, 12, 18):
+        G = rng.normal(size=(6, m))
+        G[rng.integers(6)] *= 10.0 ** -rng.uniform(0, 4)
+        scale = rng.uniform(0.01, 1.0)
+        reference = np.linalg.svd(G * np.r_[np.ones(3), np.full(3, 1 / scale)][:, None])[1][-1]
+        value = BK.sigma_min(G, scale, np.zeros((7, m)))
+        assert value == pytest.approx(reference, rel=1e-10)
+
+
+@pytest.mark.parametrize("model", [K.PCWF, K.SF, K.FP])
+def test_null_space_and_least_norm_from_one_qr(model):
+    rng = np.random.default_rng(int(model))
+    k = 4
+    models = np.full(k, model, dtype=np.int64)
+    size = K.U * k
+    # The real u coordinates: a (and v₁, v₂ for PCWF, v₁ … v₃ for SF) of each contact.
+    per_contact = {K.FP: 1, K.PCWF: 3, K.SF: 4}[model]
+    real = np.array([i for i in range(size) if i % K.U < per_contact])
+    r = min(3, len(real) - 1)
+    A = np.zeros((7, size))
+    A[:r, real] = rng.normal(size=(r, len(real)))
+    rhs = rng.normal(size=7)
+    Z, u0 = np.zeros((size, size + 1)), np.zeros(size)
+    scratch = (np.zeros(size, dtype=np.int64), np.zeros((size, 7)), np.zeros((size, size + 8)))
+    dim = BK.null_space_qr(A, r, rhs, models, Z, u0, *scratch)
+    assert dim == len(real) - r
+    basis = Z[:, :dim]
+    assert np.allclose(basis.T @ basis, np.eye(dim), atol=1e-13)
+    assert np.allclose(A[:r] @ basis, 0.0, atol=1e-13)
+    pads = np.setdiff1d(np.arange(size), real)
+    assert not basis[pads].any() and not u0[pads].any()
+    assert np.allclose(u0, np.linalg.pinv(A[:r]) @ rhs[:r], atol=1e-12)
+    # Dependent rows: the last a copy of the first.
+    A[r] = A[0]
+    assert BK.null_space_qr(A, r + 1, rhs, models, Z, u0, *scratch) == -1
