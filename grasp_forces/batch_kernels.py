@@ -781,55 +781,87 @@ def _min_normal(u, start, A, r, w_r, models, mu, f_max, ipm_ws, barrier_ws):
     return status
 
 
+@njit(cache=True, error_model="numpy")
+def phi_newton(u, Z, dim, models, mu, f_max, tol, first, max_iter, phi_test, ws):
+    """Damped Newton on Φ over u + null(A) from a strictly feasible u (overwritten): the
+    iteration, line search and stop of :func:`grasp_forces.kernels.bhm_newton`, the step
+    from the reduced system (ZᵀHZ) y = Zᵀ∇Φ in the orthonormal basis Z (dim columns) in
+    place of the KKT system (the same step on A u = w, a dim × dim Cholesky instead of a
+    (4k + r)² LU). Returns (status, iterations, Φ); ``ws`` is the barrier workspace."""
+    g, H, d, trial, Hz, gz, T = ws[0], ws[1], ws[3], ws[4], ws[7], ws[8], ws[9]
+    size = u.shape[0]
+    for iteration in range(first, max_iter + 1):
+        K.phi_derivatives(u, models, mu, f_max, g, H)
+        for j in range(dim):
+            total = 0.0
+            for c in range(size):
+                total += Z[c, j] * g[c]
+            gz[j] = total
+            for l in range(j + 1):
+                Hz[j, l] = 0.0
+        for i in range(models.shape[0]):
+            b = U * i
+            for a in range(U):
+                for j in range(dim):
+                    total = 0.0
+                    for e in range(U):
+                        total += H[i, a, e] * Z[b + e, j]
+                    T[a, j] = total
+            for j in range(dim):
+                for l in range(j + 1):
+                    total = 0.0
+                    for a in range(U):
+                        total += Z[b + a, j] * T[a, l]
+                    Hz[j, l] += total
+        if not K.cholesky(Hz, dim):
+            return K.ERROR, iteration, K.phi_value(u, models, mu, f_max)
+        K.cholesky_solve(Hz, dim, gz)
+        decrement = 0.0
+        for c in range(size):
+            total = 0.0
+            for j in range(dim):
+                total += Z[c, j] * gz[j]
+            d[c] = total
+            decrement += g[c] * total
+        converged = 0.5 * decrement <= tol * (1.0 + abs(phi_test))
+        d_max, u_max = 0.0, 0.0
+        for c in range(size):
+            d_max = max(d_max, abs(d[c]))
+            u_max = max(u_max, abs(u[c]))
+        step_scale = d_max / (1.0 + u_max)
+        step = 1.0
+        while True:
+            for c in range(size):
+                trial[c] = u[c] - step * d[c]
+            if K.phi_value(trial, models, mu, f_max) < math.inf and (
+                (converged and step == 1.0)
+                or K.phi_change(u, trial, models, mu, f_max) <= -K.ARMIJO * step * decrement
+            ):
+                break
+            step *= 0.5
+            if step * step_scale < K.MIN_STEP:
+                return K.ERROR, iteration, K.phi_value(u, models, mu, f_max)
+        u[:] = trial
+        if converged and step == 1.0:
+            return K.OPTIMAL, iteration, K.phi_value(u, models, mu, f_max)
+    return K.MAX_ITER, max_iter, K.phi_value(u, models, mu, f_max)
+
+
 @njit(cache=True)
-def _bhm(u, start, A, r, w_r, models, mu, f_max, K_, sol, res, g, H, d, trial):
-    """Newton on Φ from ``start``: solve()'s test relative to Φ at the start, then on to the
-    test relative to the optimum's Φ (one more quadratically convergent step). Returns
-    (status, iterations, Φ); u holds the forces."""
+def _bhm(u, start, Z, dim, models, mu, f_max, ws):
+    """Newton on Φ from ``start`` (Z: a basis of null(A), dim columns): solve()'s test
+    relative to Φ at the start, then on to the test relative to the optimum's Φ (one more
+    quadratically convergent step). Returns (status, iterations, Φ); u holds the forces."""
     u[:] = start
-    phi0 = K.phi_value(u, models, mu, f_max)
-    status, iterations, phi, _ = K.bhm_newton(
-        u,
-        A,
-        r,
-        w_r,
-        models,
-        mu,
-        f_max,
-        BHM_TOL,
-        1,
-        BHM_MAX_ITER,
-        False,
-        phi0,
-        K_,
-        sol,
-        res,
-        g,
-        H,
-        d,
-        trial,
+    phi = K.phi_value(u, models, mu, f_max)
+    if dim <= 0:  # the one solution of A u = w (or dependent rows: an error)
+        return (K.OPTIMAL if dim == 0 else K.ERROR), 0, phi
+    status, iterations, phi = phi_newton(
+        u, Z, dim, models, mu, f_max, BHM_TOL, 1, BHM_MAX_ITER, phi, ws
     )
     if status == K.OPTIMAL:
-        status, iterations, phi, _ = K.bhm_newton(
-            u,
-            A,
-            r,
-            w_r,
-            models,
-            mu,
-            f_max,
-            BHM_FINAL_TOL,
-            iterations + 1,
-            BHM_MAX_ITER,
-            False,
-            phi,
-            K_,
-            sol,
-            res,
-            g,
-            H,
-            d,
-            trial,
+        status, iterations, phi = phi_newton(
+            u, Z, dim, models, mu, f_max, BHM_FINAL_TOL, iterations + 1, BHM_MAX_ITER, phi, ws
         )
     return status, iterations, phi
 
@@ -877,12 +909,11 @@ def evaluate_batch(
         np.zeros(size),
         np.zeros(size),
     )
-    S, lam, res = np.zeros((7, 7)), np.zeros(7), np.zeros(7)
-    K_, sol = np.zeros((size + 7, size + 7)), np.zeros(size + 7)
+    S, lam = np.zeros((7, 7)), np.zeros(7)
     ipm_ws = ipm_workspace(k)
     barrier_ws = barrier_workspace(k)
     no_limits = np.full(k, math.inf)
-    g, H, d, trial = barrier_ws[0], barrier_ws[1], barrier_ws[3], barrier_ws[4]
+    Z = barrier_ws[5]
     for n in range(n_grasps):
         largest = 0.0
         for i in range(k):
@@ -917,7 +948,7 @@ def evaluate_batch(
             # Force closure: the least-norm forces squeezed along the max-margin internal force.
             if (
                 t > 0.0
-                and K.least_norm(A, r, w_r, S, lam, u_p)
+                and null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:]) >= 0
                 and squeeze_internal(start, u_p, u_int, t, models, mu[n], f_max[n], no_limits)
             ):
                 found = K.OPTIMAL
@@ -948,9 +979,9 @@ def evaluate_batch(
         bhm_phi[n] = math.nan
         bhm_status[n] = found
         if found == K.OPTIMAL and do_bhm:
-            status, iterations, phi = _bhm(
-                u, start, A, r, w_r, models, mu[n], f_max[n], K_, sol, res, g, H, d, trial
-            )
+            # A basis of null(A) for Newton (phase one's barrier fallback leaves its own).
+            dim = null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:])
+            status, iterations, phi = _bhm(u, start, Z, dim, models, mu[n], f_max[n], barrier_ws)
             bhm_status[n], bhm_iterations[n], bhm_phi[n] = status, iterations, phi
             K.x_from_u(u, models, mu[n], mu_t[n], bhm_x[n])
         mn_status[n] = found
