@@ -4,18 +4,20 @@
 friction coefficients, one contact model per contact slot — and returns per grasp the
 force-closure verdict and the internal-force margin, the rank and σ_min of the grasp
 map and, for a given wrench, the BHM forces (the unique minimiser of the paper's Φ)
-and min-Σf_n forces. No Python runs per grasp: the grasp maps, ranks, the barrier
-method for the margins, starts and min-Σf_n forces, and Newton on Φ are the compiled
-kernels of :mod:`grasp_forces.kernels`; σ_min is one batched LAPACK SVD.
+and min-Σf_n forces. No Python runs per grasp: the grasp maps and ranks, σ_min (one-sided
+Jacobi), the margins, feasible starts and min-Σf_n forces (a primal–dual interior-point
+method) and Newton on Φ are the compiled kernels of :mod:`grasp_forces.batch_kernels`.
 
-The answers are those of the per-grasp API on the same data (tests/benchmarks/
-test_batch.py checks them on random grasps).  The compiled Newton works in SI units
+The answers are those of the per-grasp API on the same data (tests/grasp_forces/
+test_gf_batch.py checks them on random grasps). The compiled Newton works in SI units
 without the per-grasp path's scaling and start rules, so a row it cannot solve (a status
-other than optimal, typically at loads of 10 kN and more) is solved again by the
+other than optimal, typically at loads of 10 kN and more), and a row whose feasibility is
+too near the boundary to decide without the per-grasp tolerances, is solved again by the
 per-grasp API itself, and the batch reports that answer: :meth:`grasp_forces.Grasp.force_closure`
 (the same rank rule and threshold), :meth:`~grasp_forces.Grasp.internal_force_margin`,
 :meth:`~grasp_forces.Grasp.sigma_min`, ``solve(..., method="bhm-newton")`` with the
-default weights W_p = W_i = I and ``solve(..., objective="min_normal")``.
+default weights W_p = W_i = I (at the batch's tolerance) and ``solve(...,
+objective="min_normal")``.
 
 >>> import numpy as np
 >>> from grasp_forces.batch import evaluate
@@ -51,8 +53,8 @@ class BatchResult:
     margin : (N,) float
         The internal-force margin max t (:meth:`grasp_forces.Grasp.internal_force_margin`,
         N per unit Σ f_n), to 1e-10 + 1e-7·|t|; −inf when no internal force has Σ f_n = 1;
-        NaN where the margin's barrier method did not converge (e.g. rank G < 6 with
-        internal forces: the verdict is then decided by the rank alone).
+        NaN where neither the interior-point nor the barrier method converged (the verdict
+        is then decided by the rank alone when rank G < 6).
     rank : (N,) int
         Numerical rank of G (the package's rank rule).
     sigma_min : (N,) float

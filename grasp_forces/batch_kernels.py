@@ -3,11 +3,12 @@
 Per grasp, in the padded scaled coordinates of :mod:`grasp_forces.kernels`: the grasp map
 and its rank; σ_min by one-sided Jacobi; the internal-force margin by a primal–dual
 interior-point method (:func:`conic_ipm`, Mehrotra predictor–corrector with
-Nesterov–Todd scaling) in null-space coordinates; the BHM forces by Newton on Φ from the
-least-norm forces squeezed along the max-margin internal force (phase one of the barrier
-method where the grasp is not force closure); min Σ f_n by the same interior-point
-method from that start. Where the interior-point method does not converge, the barrier
-method of :mod:`grasp_forces.kernels` takes over. Arrays are allocated once per batch.
+Nesterov–Todd scaling) in null-space coordinates (:func:`null_space_qr`); for a wrench, a
+strictly feasible start — the least-norm forces squeezed along the max-margin internal
+force when the grasp is force closure, else phase one by the same method — then the BHM
+forces by Newton on Φ in null-space coordinates (:func:`phi_newton`) and min Σ f_n by the
+interior-point method. Where it does not converge, the barrier method of
+:mod:`grasp_forces.kernels` takes over. Scratch arrays are allocated once per batch.
 """
 
 from __future__ import annotations
