@@ -4,18 +4,20 @@
 friction coefficients, one contact model per contact slot — and returns per grasp the
 force-closure verdict and the internal-force margin, the rank and σ_min of the grasp
 map and, for a given wrench, the BHM forces (the unique minimiser of the paper's Φ)
-and min-Σf_n forces. No Python runs per grasp: the grasp maps, ranks, the barrier
-method for the margins, starts and min-Σf_n forces, and Newton on Φ are the compiled
-kernels of :mod:`grasp_forces.kernels`; σ_min is one batched LAPACK SVD.
+and min-Σf_n forces. No Python runs per grasp: the grasp maps and ranks, σ_min (one-sided
+Jacobi), the margins, feasible starts and min-Σf_n forces (a primal–dual interior-point
+method) and Newton on Φ are the compiled kernels of :mod:`grasp_forces.batch_kernels`.
 
-The answers are those of the per-grasp API on the same data (tests/benchmarks/
-test_batch.py checks them on random grasps).  The compiled Newton works in SI units
+The answers are those of the per-grasp API on the same data (tests/grasp_forces/
+test_gf_batch.py checks them on random grasps). The compiled Newton works in SI units
 without the per-grasp path's scaling and start rules, so a row it cannot solve (a status
-other than optimal, typically at loads of 10 kN and more) is solved again by the
+other than optimal, typically at loads of 10 kN and more), and a row whose feasibility is
+too near the boundary to decide without the per-grasp tolerances, is solved again by the
 per-grasp API itself, and the batch reports that answer: :meth:`grasp_forces.Grasp.force_closure`
 (the same rank rule and threshold), :meth:`~grasp_forces.Grasp.internal_force_margin`,
 :meth:`~grasp_forces.Grasp.sigma_min`, ``solve(..., method="bhm-newton")`` with the
-default weights W_p = W_i = I and ``solve(..., objective="min_normal")``.
+default weights W_p = W_i = I (at the batch's tolerance) and ``solve(...,
+objective="min_normal")``.
 
 >>> import numpy as np
 >>> from grasp_forces.batch import evaluate
@@ -31,6 +33,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from grasp_forces import batch_kernels as BK
 from grasp_forces import kernels as K
 from grasp_forces.contact import MODELS
 
@@ -50,8 +53,8 @@ class BatchResult:
     margin : (N,) float
         The internal-force margin max t (:meth:`grasp_forces.Grasp.internal_force_margin`,
         N per unit Σ f_n), to 1e-10 + 1e-7·|t|; −inf when no internal force has Σ f_n = 1;
-        NaN where the margin's barrier method did not converge (e.g. rank G < 6 with
-        internal forces: the verdict is then decided by the rank alone).
+        NaN where neither the interior-point nor the barrier method converged (the verdict
+        is then decided by the rank alone when rank G < 6).
     rank : (N,) int
         Numerical rank of G (the package's rank rule).
     sigma_min : (N,) float
@@ -195,14 +198,13 @@ def evaluate(
         W[:] = w
     m = int(K.X_DIMS[models].sum())
     rank = np.zeros(n, dtype=np.int64)
-    margin = np.zeros(n)
-    G = np.zeros((n, 6, m))
+    margin, sigma_min = np.zeros(n), np.zeros(n)
     shape = (n, m) if forces else (0, m)
     bhm_x, mn_x = np.zeros(shape), np.zeros(shape)
     codes = np.zeros((2, shape[0]), dtype=np.int64)
     bhm_iterations = np.zeros(shape[0], dtype=np.int64)
     bhm_phi, mn_value = np.zeros(shape[0]), np.zeros(shape[0])
-    K.evaluate_batch(
+    BK.evaluate_batch(
         P,
         N,
         models,
@@ -214,7 +216,7 @@ def evaluate(
         forces and min_normal,
         rank,
         margin,
-        G,
+        sigma_min,
         bhm_x,
         codes[0],
         bhm_iterations,
@@ -239,6 +241,7 @@ def evaluate(
             soft,
             method="bhm-newton",
             objective="bhm",
+            tol=BK.BHM_FINAL_TOL,
         )
     if forces and min_normal:
         _resolve_per_grasp(
@@ -257,15 +260,7 @@ def evaluate(
             method="socp",
             objective="min_normal",
         )
-    sigma_min = np.zeros(n)
-    full = rank == 6
-    if full.any():
-        distance = np.sqrt(np.einsum("nij,nij->ni", P, P)).max(axis=1)
-        scale = np.where(distance > 0.0, distance, 1.0)
-        Gs = G[full].copy()
-        Gs[:, 3:, :] /= scale[full, None, None]
-        sigma_min[full] = np.linalg.svd(Gs, compute_uv=False)[:, -1]
-    closure = full & (margin > K.CLOSURE_TOL)
+    closure = (rank == 6) & (margin > K.CLOSURE_TOL)
     names_array = np.array(STATUS_NAMES)
     with_bhm, with_min_normal = forces and bhm, forces and min_normal
     return BatchResult(
@@ -298,14 +293,16 @@ def _resolve_per_grasp(
     soft,
     method: str,
     objective: str,
+    **options,
 ) -> None:
-    """Solve the rows whose kernel status is not optimal with ``solve(method, objective)``
-    and write its answer (x, objective value, status code, iterations) into the arrays."""
+    """Solve the rows whose kernel status is neither optimal nor a proven infeasible with
+    ``solve(method, objective, **options)`` and write its answer (x, objective value, status
+    code, iterations) into the arrays."""
     from grasp_forces.api import solve
     from grasp_forces.grasp import Grasp
 
-    optimal = STATUS_NAMES.index("optimal")
-    for row in np.flatnonzero(codes != optimal):
+    decided = (STATUS_NAMES.index("optimal"), STATUS_NAMES.index("infeasible"))
+    for row in np.flatnonzero(~np.isin(codes, decided)):
         grasp = Grasp.from_arrays(
             P[row],
             N[row],
@@ -314,7 +311,7 @@ def _resolve_per_grasp(
             torsional_mu=[float(t) if s else None for t, s in zip(mu_t[row], soft)],
             f_max=[float(f) if np.isfinite(f) else None for f in limits[row]],
         )
-        sol = solve(grasp, W[row], method=method, objective=objective)
+        sol = solve(grasp, W[row], method=method, objective=objective, **options)
         status = str(sol.status) if str(sol.status) in STATUS_NAMES else "error"
         codes[row] = STATUS_NAMES.index(status)
         x[row] = sol.x if np.all(np.isfinite(sol.x)) else np.nan

@@ -1,0 +1,998 @@
+"""Compiled (numba) kernels of batch evaluation (:mod:`grasp_forces.batch`): one loop over N grasps.
+
+Per grasp, in the padded scaled coordinates of :mod:`grasp_forces.kernels`: the grasp map
+and its rank; σ_min by one-sided Jacobi; the internal-force margin by a primal–dual
+interior-point method (:func:`conic_ipm`, Mehrotra predictor–corrector with
+Nesterov–Todd scaling) in null-space coordinates (:func:`null_space_qr`); for a wrench, a
+strictly feasible start — the least-norm forces squeezed along the max-margin internal
+force when the grasp is force closure, else phase one by the same method — then the BHM
+forces by Newton on Φ in null-space coordinates (:func:`phi_newton`) and min Σ f_n by the
+interior-point method. Where it does not converge, the barrier method of
+:mod:`grasp_forces.kernels` takes over. Scratch arrays are allocated once per batch.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from grasp_forces import kernels as K
+from grasp_forces.grasp import RANK_RTOL
+from grasp_forces.problem import CHECK_TOL
+
+U = K.U
+
+#: Accuracy of the reported margins and min-Σf_n values: gap ≤ abs + rel·|value|.
+MARGIN_ABS, MARGIN_REL = 1e-10, 1e-7
+VALUE_REL = 1e-8
+#: Newton iterations of Φ (solve's default), and its test.
+BHM_TOL, BHM_MAX_ITER = 1e-8, 50
+#: The final test, relative to the optimum's Φ: one more (quadratically convergent) step.
+BHM_FINAL_TOL = 1e-12
+#: Infeasibility is reported only when proven by this margin (times 1 + ‖w‖): nearer to the
+#: boundary the per-grasp API's own tolerances decide, and the row is solved by it.
+DECIDED = 1e-6
+#: Interior-point iterations, the fraction of the step to the cone boundary, and the dual
+#: residual (relative to 1 + ‖c‖∞ + ‖λ‖∞, the size of its terms) below which the duality
+#: gap sᵀλ + |r_dᵀz| bounds the error (to first order in the residual).
+IPM_MAX_ITER, IPM_STEP, IPM_DUAL_TOL = 60, 0.99, 1e-9
+#: One-sided Jacobi: sweeps, and the relative off-diagonal size that counts as orthogonal.
+JACOBI_SWEEPS, JACOBI_TOL = 60, 1e-12
+
+
+# --- rank and σ_min ---------------------------------------------------------------------
+@njit(cache=True)
+def _rows(G, G_u, gram, A, w, w_r):
+    """A ← the independent rows of G_u (G_u itself at certified rank 6, else U_rᵀ G_u from the
+    SVD of G), w_r ← the same rows of w; returns (rank, ‖(I − GG⁺)w‖)."""
+    size = G_u.shape[1]
+    if K.certified_rank6(G, gram):
+        A[:6, :] = G_u
+        w_r[:6] = w
+        return 6, 0.0
+    left, s, _ = np.linalg.svd(G)
+    r = 0
+    for i in range(s.shape[0]):
+        if s[i] > RANK_RTOL * max(s[0], 1.0):
+            r += 1
+    for i in range(r):
+        for c in range(size):
+            v = 0.0
+            for j in range(6):
+                v += left[j, i] * G_u[j, c]
+            A[i, c] = v
+    unreachable = 0.0
+    for i in range(6):
+        v = 0.0
+        for j in range(6):
+            v += left[j, i] * w[j]
+        if i < r:
+            w_r[i] = v
+        else:
+            unreachable += v * v
+    return r, math.sqrt(unreachable)
+
+
+@njit(cache=True, error_model="numpy")
+def sigma_min(G, scale, B):
+    """σ_min of diag(1, 1, 1, 1/L, 1/L, 1/L) G (L = ``scale``, G of rank 6) by one-sided Jacobi
+    (Hestenes) on its six rows, copied into B (7 × m; row 6 keeps the squared row norms,
+    refreshed each sweep and updated by each rotation): the rows are rotated pairwise until
+    every pair's cosine is ≤ JACOBI_TOL, which bounds the relative error of every σ² by
+    5·JACOBI_TOL (Demmel–Veselić); the singular values are then the row norms."""
+    m = G.shape[1]
+    norms = B[6]
+    for i in range(6):
+        f = 1.0 if i < 3 else 1.0 / scale
+        for c in range(m):
+            B[i, c] = G[i, c] * f
+    for _ in range(JACOBI_SWEEPS):
+        for i in range(6):
+            total = 0.0
+            for c in range(m):
+                total += B[i, c] * B[i, c]
+            norms[i] = total
+        rotated = False
+        for p in range(5):
+            for q in range(p + 1, 6):
+                gamma = 0.0
+                for c in range(m):
+                    gamma += B[p, c] * B[q, c]
+                alpha, beta = norms[p], norms[q]
+                if not abs(gamma) > JACOBI_TOL * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                cos = 1.0 / math.sqrt(1.0 + t * t)
+                sin = cos * t
+                for c in range(m):
+                    x, y = B[p, c], B[q, c]
+                    B[p, c] = cos * x - sin * y
+                    B[q, c] = sin * x + cos * y
+                norms[p], norms[q] = alpha - t * gamma, beta + t * gamma
+        if not rotated:
+            break
+    best = math.inf
+    for i in range(6):
+        total = 0.0
+        for c in range(m):
+            total += B[i, c] * B[i, c]
+        best = min(best, total)
+    return math.sqrt(best)
+
+
+# --- a primal–dual interior-point method on second-order cones ---------------------------
+#: Rows of the interior-point method's vector scratch V (m_c columns each) and N (n columns).
+S_, LAM, RHO, NT_V, D, WDZ, DS, DL, DS_A, DL_A, BETA, INV_BETA = range(12)
+RD, DZ, DZ_A = range(3)
+
+
+@njit(cache=True, error_model="numpy")
+def _nt_scaling(V, i, lo, hi):
+    """The Nesterov–Todd scaling W = β(2vvᵀ − J) of cone i (rows lo:hi; a nonnegative ray when
+    hi = lo + 1) with W λ = W⁻¹ s, from V's rows S_ and LAM: v into row NT_V, β and 1/β into
+    rows BETA and INV_BETA at column i. False outside the cones."""
+    a2, b2, dot = V[S_, lo] * V[S_, lo], V[LAM, lo] * V[LAM, lo], V[S_, lo] * V[LAM, lo]
+    for j in range(lo + 1, hi):
+        a2 -= V[S_, j] * V[S_, j]
+        b2 -= V[LAM, j] * V[LAM, j]
+        dot += V[S_, j] * V[LAM, j]
+    if not (a2 > 0.0 and b2 > 0.0 and V[S_, lo] > 0.0 and V[LAM, lo] > 0.0):
+        return False
+    a, b = math.sqrt(a2), math.sqrt(b2)
+    ia, ib = 1.0 / a, 1.0 / b
+    gamma = math.sqrt(0.5 * (1.0 + dot * ia * ib))
+    w0 = (V[S_, lo] * ia + V[LAM, lo] * ib) / (2.0 * gamma)
+    root = math.sqrt(2.0 * (w0 + 1.0))
+    V[NT_V, lo] = 0.5 * root
+    f = 1.0 / (2.0 * gamma * root)
+    for j in range(lo + 1, hi):
+        V[NT_V, j] = (V[S_, j] * ia - V[LAM, j] * ib) * f
+    beta = math.sqrt(a * ib)
+    V[BETA, i], V[INV_BETA, i] = beta, 1.0 / beta
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _apply_w(X, xr, lo, hi, V, i, inverse, Y, yr):
+    """Y[yr, lo:hi] ← W X[xr, lo:hi] (or W⁻¹ = (2Jv vᵀJ − J)/β) on cone i (in place allowed)."""
+    sign = -1.0 if inverse else 1.0
+    p = V[NT_V, lo] * X[xr, lo]
+    for j in range(lo + 1, hi):
+        p += sign * V[NT_V, j] * X[xr, j]
+    f = V[INV_BETA, i] if inverse else V[BETA, i]
+    Y[yr, lo] = f * (2.0 * V[NT_V, lo] * p - X[xr, lo])
+    q = 2.0 * sign * p
+    for j in range(lo + 1, hi):
+        Y[yr, j] = f * (q * V[NT_V, j] + X[xr, j])
+
+
+@njit(cache=True, error_model="numpy")
+def _max_step(V, x, dx, lo, hi):
+    """The largest α with V[x] + α V[dx] in the cone (V[x] inside; inf when every α ≥ 0 is):
+    the smallest positive root of det(x + α dx) = c + bα + aα², det y = y₀² − ‖y₁‖²."""
+    x0, d0 = V[x, lo], V[dx, lo]
+    if hi == lo + 1:
+        return -x0 / d0 if d0 < 0.0 else math.inf
+    c, b, a = x0 * x0, x0 * d0, d0 * d0
+    for j in range(lo + 1, hi):
+        c -= V[x, j] * V[x, j]
+        b -= V[x, j] * V[dx, j]
+        a -= V[dx, j] * V[dx, j]
+    b *= 2.0
+    if not c > 0.0:
+        return 0.0
+    if a == 0.0:
+        return -c / b if b < 0.0 else math.inf
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return math.inf
+    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+    best = math.inf
+    if q / a > 0.0:
+        best = q / a
+    if q != 0.0 and c / q > 0.0:
+        best = min(best, c / q)
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def _step(V, cones, n_cones):
+    """The largest α ≤ 1/IPM_STEP keeping s + α Δs and λ + α Δλ in every cone."""
+    alpha = 1.0 / IPM_STEP
+    for i in range(n_cones):
+        lo, hi = cones[i], cones[i + 1]
+        alpha = min(alpha, _max_step(V, S_, DS, lo, hi), _max_step(V, LAM, DL, lo, hi))
+    return alpha
+
+
+@njit(cache=True, error_model="numpy")
+def _direction(MT, WMT, H, n, m_c, V, N, dz, cones, n_cones):
+    """The Newton direction for the scaled complementarity right-hand side V[D]: H Δz =
+    (W⁻¹M)ᵀd − r_d (H = MᵀW⁻²M, factorised) into N[dz]; V[WDZ] = W⁻¹MΔz, V[DS] = MΔz,
+    V[DL] = Δλ = W⁻¹(d − W⁻¹MΔz)."""
+    for j in range(n):
+        total = -N[RD, j]
+        for i in range(m_c):
+            total += WMT[j, i] * V[D, i]
+        N[dz, j] = total
+    for i in range(n):
+        total = N[dz, i]
+        for l in range(i):
+            total -= H[i, l] * N[dz, l]
+        N[dz, i] = total / H[i, i]
+    for i in range(n - 1, -1, -1):
+        total = N[dz, i]
+        for l in range(i + 1, n):
+            total -= H[l, i] * N[dz, l]
+        N[dz, i] = total / H[i, i]
+    for i in range(m_c):
+        a = b = 0.0
+        for j in range(n):
+            a += WMT[j, i] * N[dz, j]
+            b += MT[j, i] * N[dz, j]
+        V[WDZ, i] = a
+        V[DS, i] = b
+        V[DL, i] = V[D, i] - a
+    for i in range(n_cones):
+        _apply_w(V, DL, cones[i], cones[i + 1], V, i, True, V, DL)
+
+
+@njit(cache=True, error_model="numpy")
+def conic_ipm(
+    z,
+    n,
+    h,
+    m_c,
+    MT,
+    c,
+    offset,
+    cones,
+    n_cones,
+    gap_abs,
+    gap_rel,
+    decide,
+    decide_only,
+    max_iter,
+    V,
+    WMT,
+    H,
+    N,
+):
+    """min cᵀz (z: the first n entries) subject to s = h + M z in a product of second-order
+    cones (rows ``cones[i]:cones[i + 1]`` of the m_c, a ray when one row), from a strictly
+    feasible z (overwritten).
+
+    Mehrotra's predictor–corrector with Nesterov–Todd scaling (the cone-LP form of
+    CVXOPT's coneqp, eliminated to the n × n system MᵀW⁻²M): s is kept exactly h + Mz, so
+    the iterates stay primal feasible and cᵀz bounds the optimum from above; the dual
+    λ ∈ K starts as a multiple of the cones' identities and its residual c − Mᵀλ shrinks
+    by 1 − α per step. Converged when that residual is below IPM_DUAL_TOL (1 + ‖c‖∞ + ‖λ‖∞) and
+    the duality gap sᵀλ + |r_dᵀz| ≤ gap_abs + gap_rel·|value|, value = ``offset`` + cᵀz,
+    and the optimum's value is proven on one side of ``decide`` (NaN: no side asked).
+    ``decide_only``: stop (OPTIMAL) at the first iterate with value < ``decide``, or
+    (INFEASIBLE) once the optimum is proven ≥ ``decide``, whatever the accuracy.
+    MT holds Mᵀ (rows: the n columns of M); V (12 rows), WMT, H and N (3 rows) are scratch.
+    Returns (status, iterations, gap).
+    """
+    for i in range(m_c):
+        total = h[i]
+        for j in range(n):
+            total += MT[j, i] * z[j]
+        V[S_, i] = total
+        V[LAM, i] = 0.0
+    # λ = θ e with θ fitting Mᵀλ = c best in least squares.
+    fit = norm2 = c_max = 0.0
+    for j in range(n):
+        total = 0.0
+        for i in range(n_cones):
+            total += MT[j, cones[i]]
+        fit += total * c[j]
+        norm2 += total * total
+        c_max = max(c_max, abs(c[j]))
+    theta = abs(fit) / norm2 if norm2 > 0.0 and fit != 0.0 else 1.0
+    for i in range(n_cones):
+        V[LAM, cones[i]] = theta
+    gap = math.inf
+    for iteration in range(max_iter + 1):
+        value = offset
+        residual, slack = 0.0, 0.0
+        for j in range(n):
+            value += c[j] * z[j]
+            total = c[j]
+            for i in range(m_c):
+                total -= MT[j, i] * V[LAM, i]
+            N[RD, j] = total
+            residual = max(residual, abs(total))
+            slack += total * z[j]
+        complementarity, lam_max = 0.0, 0.0
+        for i in range(m_c):
+            complementarity += V[S_, i] * V[LAM, i]
+            lam_max = max(lam_max, abs(V[LAM, i]))
+        gap = complementarity + abs(slack)
+        size = 1.0 + c_max + lam_max
+        dual = residual <= IPM_DUAL_TOL * size
+        if decide_only:
+            if value < decide:
+                return K.OPTIMAL, iteration, gap
+            if dual and value - gap >= decide:
+                return K.INFEASIBLE, iteration, gap
+        else:
+            accurate = gap <= gap_abs + gap_rel * abs(value)
+            decided = math.isnan(decide) or value < decide or value - gap >= decide
+            if dual and accurate and decided:
+                return K.OPTIMAL, iteration, gap
+        if iteration == max_iter:
+            break
+        mu = complementarity / n_cones
+        for i in range(n_cones):
+            lo, hi = cones[i], cones[i + 1]
+            if not _nt_scaling(V, i, lo, hi):
+                return K.ERROR, iteration, gap
+            _apply_w(V, LAM, lo, hi, V, i, False, V, RHO)
+        for j in range(n):
+            for i in range(n_cones):
+                _apply_w(MT, j, cones[i], cones[i + 1], V, i, True, WMT, j)
+            for l in range(j + 1):
+                total = 0.0
+                for i in range(m_c):
+                    total += WMT[j, i] * WMT[l, i]
+                H[j, l] = total
+        if not K.cholesky(H, n):
+            return K.ERROR, iteration, gap
+        # Predictor: d = −ρ (the affine-scaling direction).
+        for i in range(m_c):
+            V[D, i] = -V[RHO, i]
+        _direction(MT, WMT, H, n, m_c, V, N, DZ_A, cones, n_cones)
+        alpha = min(1.0, _step(V, cones, n_cones))
+        predicted = 0.0
+        for i in range(m_c):
+            predicted += (V[S_, i] + alpha * V[DS, i]) * (V[LAM, i] + alpha * V[DL, i])
+        sigma = (max(predicted, 0.0) / complementarity) ** 3
+        # Corrector: ρ∘d = −ρ∘ρ + σμe − W⁻¹Δs_a ∘ WΔλ_a (WΔλ_a = −ρ − W⁻¹Δs_a), then
+        # d = ρ⁻¹∘(that): (ρᵀd, ρ₀d₁ + d₀ρ₁) = r.
+        for i in range(m_c):
+            V[DS_A, i] = V[WDZ, i]
+            V[DL_A, i] = -V[RHO, i] - V[WDZ, i]
+        for i in range(n_cones):
+            lo, hi = cones[i], cones[i + 1]
+            rho0 = V[RHO, lo]
+            r0 = sigma * mu - rho0 * rho0 - V[DS_A, lo] * V[DL_A, lo]
+            for j in range(lo + 1, hi):
+                rj = -2.0 * rho0 * V[RHO, j] - (V[DS_A, lo] * V[DL_A, j] + V[DL_A, lo] * V[DS_A, j])
+                r0 -= V[RHO, j] * V[RHO, j] + V[DS_A, j] * V[DL_A, j]
+                V[D, j] = rj
+            det, dot = rho0 * rho0, rho0 * r0
+            for j in range(lo + 1, hi):
+                det -= V[RHO, j] * V[RHO, j]
+                dot -= V[RHO, j] * V[D, j]
+            d0 = dot / det
+            V[D, lo] = d0
+            for j in range(lo + 1, hi):
+                V[D, j] = (V[D, j] - d0 * V[RHO, j]) / rho0
+        _direction(MT, WMT, H, n, m_c, V, N, DZ, cones, n_cones)
+        alpha = min(1.0, IPM_STEP * _step(V, cones, n_cones))
+        for j in range(n):
+            z[j] += alpha * N[DZ, j]
+        for i in range(m_c):
+            V[LAM, i] += alpha * V[DL, i]
+            total = h[i]
+            for j in range(n):
+                total += MT[j, i] * z[j]
+            V[S_, i] = total
+    return K.MAX_ITER, max_iter, gap
+
+
+@njit(cache=True, error_model="numpy")
+def null_space_qr(A, r, rhs, models, Z, u0, real, M, X):
+    """Z[:, :dim] ← an orthonormal basis of {u : A u = 0, pads 0} and u0 ← the least-norm
+    solution of A u = rhs, from one Householder QR Aᵀ = QR on the real columns of A:
+    Z = the last dim columns of Q, u0 = Q₁R₁⁻ᵀ rhs (only those columns of Q are formed).
+    Returns dim, or −1 when the rows are not independent (a pivot ≤ 1e-12 of A's largest
+    entry, the rule of :func:`grasp_forces.kernels.null_space`). ``real`` (4k ints), M (4k × r)
+    and X (4k × 4k) are scratch; the reflectors are kept in M below its diagonal and in X."""
+    k = models.shape[0]
+    m = 0
+    for i in range(k):
+        for j in range(U):
+            if j == 0 or (models[i] == K.PCWF and j < 3) or models[i] == K.SF:
+                real[m] = U * i + j
+                m += 1
+    if r > m:
+        return -1
+    scale = 0.0
+    for c in range(m):
+        for i in range(r):
+            M[c, i] = A[i, real[c]]
+            scale = max(scale, abs(M[c, i]))
+    dim = m - r
+    # Reflector j (a unit vector v, zero above j) in column dim + 1 + j of X.
+    for j in range(r):
+        norm = 0.0
+        for c in range(j, m):
+            norm += M[c, j] * M[c, j]
+        norm = math.sqrt(norm)
+        if not norm > 1e-12 * scale:
+            return -1
+        alpha = -norm if M[j, j] >= 0.0 else norm
+        v = dim + 1 + j
+        X[j, v] = M[j, j] - alpha
+        length = X[j, v] * X[j, v]
+        for c in range(j + 1, m):
+            X[c, v] = M[c, j]
+            length += M[c, j] * M[c, j]
+        length = 1.0 / math.sqrt(length)
+        for c in range(j, m):
+            X[c, v] *= length
+        for col in range(j, r):
+            total = 0.0
+            for c in range(j, m):
+                total += X[c, v] * M[c, col]
+            for c in range(j, m):
+                M[c, col] -= 2.0 * X[c, v] * total
+    # Columns 0 … dim − 1 of X: e_{r + l}; column dim: [R₁⁻ᵀ rhs; 0]; then H_0 ⋯ H_{r−1} on each.
+    for l in range(dim + 1):
+        for c in range(m):
+            X[c, l] = 0.0
+    for l in range(dim):
+        X[r + l, l] = 1.0
+    for i in range(r):
+        total = rhs[i]
+        for l in range(i):
+            total -= M[l, i] * X[l, dim]
+        X[i, dim] = total / M[i, i]
+    for j in range(r - 1, -1, -1):
+        v = dim + 1 + j
+        for l in range(dim + 1):
+            total = 0.0
+            for c in range(j, m):
+                total += X[c, v] * X[c, l]
+            for c in range(j, m):
+                X[c, l] -= 2.0 * X[c, v] * total
+    for c in range(u0.shape[0]):
+        u0[c] = 0.0
+        for l in range(dim):
+            Z[c, l] = 0.0
+    for c in range(m):
+        u0[real[c]] = X[c, dim]
+        for l in range(dim):
+            Z[real[c], l] = X[c, l]
+    return dim
+
+
+@njit(cache=True, error_model="numpy")
+def cone_rows(models, mu, f_max, cap, cones):
+    """The cone offsets of the rows of :func:`conic_rows` (one cone per contact: (a, v) of its
+    model, then one ray per finite f_max and one for a finite cap) into ``cones``; returns
+    (rows, cones)."""
+    k = models.shape[0]
+    rows, n_cones = 0, 0
+    for i in range(k):
+        cones[n_cones] = rows
+        rows += 1 if models[i] == K.FP else (3 if models[i] == K.PCWF else 4)
+        n_cones += 1
+    for i in range(k):
+        if f_max[i] < math.inf:
+            cones[n_cones] = rows
+            rows += 1
+            n_cones += 1
+    if cap < math.inf:
+        cones[n_cones] = rows
+        rows += 1
+        n_cones += 1
+    cones[n_cones] = rows
+    return rows, n_cones
+
+
+@njit(cache=True, error_model="numpy")
+def conic_rows(u0, Z, dim, with_t, cap, models, mu, f_max, h, MT):
+    """s = h + M z for u = u0 + Z y (z = (y, t) ``with_t``): per contact (a − t, v), then
+    f_max − a/μ_a − t ≥ 0 where f_max is finite and cap − t ≥ 0 where ``cap`` is, in the
+    order of :func:`cone_rows`; returns the length of z."""
+    k = models.shape[0]
+    n = dim + 1 if with_t else dim
+    row = 0
+    for i in range(k):
+        b = U * i
+        for j in range(1 if models[i] == K.FP else (3 if models[i] == K.PCWF else 4)):
+            h[row] = u0[b + j]
+            for l in range(dim):
+                MT[l, row] = Z[b + j, l]
+            if with_t:
+                MT[dim, row] = -1.0 if j == 0 else 0.0
+            row += 1
+    for i in range(k):
+        if f_max[i] < math.inf:
+            m = K.mu_a(models[i], mu[i])
+            h[row] = f_max[i] - u0[U * i] / m
+            for l in range(dim):
+                MT[l, row] = -Z[U * i, l] / m
+            if with_t:
+                MT[dim, row] = -1.0
+            row += 1
+    if cap < math.inf:
+        h[row] = cap
+        for l in range(dim):
+            MT[l, row] = 0.0
+        MT[dim, row] = -1.0
+    return n
+
+
+@njit(cache=True, error_model="numpy")
+def combine(u0, Z, dim, y, u):
+    """u ← u0 + Z y."""
+    for c in range(u.shape[0]):
+        total = u0[c]
+        for l in range(dim):
+            total += Z[c, l] * y[l]
+        u[c] = total
+
+
+# --- starts ---------------------------------------------------------------------------------
+@njit(cache=True)
+def squeeze_internal(start, u_p, u_int, t_int, models, mu, f_max, no_limits):
+    """start ← u_p + s u_int, u_int an internal force t_int > 0 inside every cone: the cones'
+    slack is superadditive, so s > −slack(u_p)/t_int is strictly inside them; from twice that,
+    s doubles while Φ decreases (f_max may end it). False when no such s keeps f_n < f_max."""
+    size = start.shape[0]
+    slack = K.min_slack(u_p, 0.0, models, mu, no_limits, math.inf)
+    largest_p, largest_i = 0.0, 0.0
+    for c in range(size):
+        largest_p = max(largest_p, abs(u_p[c]))
+        largest_i = max(largest_i, abs(u_int[c]))
+    s = max(2.0 * max(-slack, 0.0) / t_int, 1e-3 * (1.0 + largest_p) / largest_i)
+    best, best_s = math.inf, 0.0
+    for _ in range(80):
+        for c in range(size):
+            start[c] = u_p[c] + s * u_int[c]
+        phi = K.phi_value(start, models, mu, f_max)
+        if not phi < best:
+            break
+        best, best_s = phi, s
+        s *= 2.0
+    if best == math.inf:
+        return False
+    for c in range(size):
+        start[c] = u_p[c] + best_s * u_int[c]
+    return True
+
+
+# --- the batch loop -------------------------------------------------------------------------
+@njit(cache=True)
+def ipm_workspace(k):
+    """Scratch of :func:`conic_ipm` for up to k soft-finger contacts with f_max: (h, Mᵀ, c,
+    cone offsets, z, V, W⁻¹Mᵀ, H, N), then that of :func:`null_space_qr`."""
+    rows, n = 5 * k + 1, U * k + 1
+    return (
+        np.zeros(rows),
+        np.zeros((n, rows)),
+        np.zeros(n),
+        np.zeros(2 * k + 2, dtype=np.int64),
+        np.zeros(n),
+        np.zeros((12, rows)),
+        np.zeros((n, rows)),
+        np.zeros((n, n)),
+        np.zeros((3, n)),
+        np.zeros(U * k, dtype=np.int64),
+        np.zeros((U * k, 7)),
+        np.zeros((U * k, U * k + 8)),
+    )
+
+
+@njit(cache=True)
+def barrier_workspace(k):
+    """Scratch of :func:`grasp_forces.kernels.barrier_solve` for k contacts, in its order."""
+    size = U * k
+    return (
+        np.zeros(size),
+        np.zeros((k, U, U)),
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros((size, size + 1)),
+        np.zeros((size, size)),
+        np.zeros((size + 1, size + 1)),
+        np.zeros(size + 1),
+        np.zeros((U, size + 1)),
+    )
+
+
+@njit(cache=True)
+def _below(u, models, mu, f_max, cap):
+    """A t strictly below every cone slack of u and below ``cap`` (the rule of kernels._start)."""
+    slack = K.min_slack(u, 0.0, models, mu, f_max, cap)
+    largest = 0.0
+    for value in u:
+        largest = max(largest, abs(value))
+    return slack - 0.5 * abs(slack) - 1e-3 * (largest + (0.0 if cap == math.inf else cap) + 1e-300)
+
+
+@njit(cache=True)
+def _feasible_start(start, A, r, w_r, models, mu, f_max, scale, ipm_ws, Z):
+    """start ← u with A u = w_r strictly inside every cone and below f_max: phase one by the
+    interior-point method on max t (every cone shifted by t, t ≤ ``scale`` = 1 + ‖w‖),
+    stopped at the first iterate with t > CLOSURE_TOL · scale. Returns (status, bound):
+    OPTIMAL (found), INFEASIBLE with the proven bound max t ≤ bound, or ERROR (not decided)."""
+    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws
+    dim = null_space_qr(A, r, w_r, models, Z, start, real, Mq, X)
+    if dim < 0:
+        return K.ERROR, math.nan
+    m_c, n_cones = cone_rows(models, mu, f_max, scale, cones)
+    n = conic_rows(start, Z, dim, True, scale, models, mu, f_max, h, MT)
+    z[:n] = 0.0
+    c[:n] = 0.0
+    z[dim] = _below(start, models, mu, f_max, scale)
+    c[dim] = -1.0
+    status, _, gap = conic_ipm(
+        z,
+        n,
+        h,
+        m_c,
+        MT,
+        c,
+        0.0,
+        cones,
+        n_cones,
+        0.0,
+        0.0,
+        -K.CLOSURE_TOL * scale,
+        True,
+        IPM_MAX_ITER,
+        V,
+        WMT,
+        H,
+        N,
+    )
+    if status == K.OPTIMAL:
+        combine(start, Z, dim, z, start)
+    return status, z[dim] + gap
+
+
+@njit(cache=True)
+def _margin(u, u0, A, r, rhs, models, mu, no_limits, ipm_ws, barrier_ws):
+    """The internal-force margin max t (A u = rhs, Σ f_n = 1 among the rows, cones shifted by
+    t), u ← its maximiser: the interior-point method, the barrier method where it fails.
+    −inf when no u has A u = rhs, NaN when neither method converged. ``no_limits``: k infs."""
+    Z = barrier_ws[5]
+    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws
+    dim = null_space_qr(A, r, rhs, models, Z, u0, real, Mq, X)
+    if dim < 0:
+        return -math.inf
+    t0 = _below(u0, models, mu, no_limits, math.inf)
+    m_c, n_cones = cone_rows(models, mu, no_limits, math.inf, cones)
+    n = conic_rows(u0, Z, dim, True, math.inf, models, mu, no_limits, h, MT)
+    z[:n] = 0.0
+    c[:n] = 0.0
+    z[dim] = t0
+    c[dim] = -1.0
+    status, _, _ = conic_ipm(
+        z,
+        n,
+        h,
+        m_c,
+        MT,
+        c,
+        0.0,
+        cones,
+        n_cones,
+        MARGIN_ABS,
+        MARGIN_REL,
+        -K.CLOSURE_TOL,
+        False,
+        IPM_MAX_ITER,
+        V,
+        WMT,
+        H,
+        N,
+    )
+    if status == K.OPTIMAL:
+        combine(u0, Z, dim, z, u)
+        return z[dim]
+    u[:] = u0
+    tau = K.barrier_degree(models, no_limits, False) / (abs(t0) + 1e-3)
+    status, t, _, _ = K.barrier_solve(
+        u,
+        t0,
+        A,
+        r,
+        rhs,
+        models,
+        mu,
+        no_limits,
+        math.inf,
+        math.inf,
+        K.MARGIN,
+        tau,
+        K.CLOSURE_TOL,
+        MARGIN_ABS,
+        MARGIN_REL,
+        K.BARRIER_MAX_NEWTON,
+        *barrier_ws,
+    )
+    return t if status == K.OPTIMAL else math.nan
+
+
+@njit(cache=True)
+def _min_normal(u, start, A, r, w_r, models, mu, f_max, ipm_ws, barrier_ws):
+    """min Σ f_n with A u = w_r from the strictly feasible ``start``, u ← the forces: the
+    interior-point method, the barrier method where it fails. Returns the status."""
+    Z = barrier_ws[5]
+    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws
+    dim = null_space_qr(A, r, w_r, models, Z, u, real, Mq, X)
+    if dim < 0:
+        return K.INFEASIBLE
+    if dim == 0:  # the one solution of A u = w_r
+        u[:] = start
+        return K.OPTIMAL
+    m_c, n_cones = cone_rows(models, mu, f_max, math.inf, cones)
+    n = conic_rows(start, Z, dim, False, math.inf, models, mu, f_max, h, MT)
+    for j in range(n):
+        z[j] = 0.0
+        total = 0.0
+        for i in range(models.shape[0]):
+            total += Z[U * i, j] / K.mu_a(models[i], mu[i])
+        c[j] = total
+    status, _, _ = conic_ipm(
+        z,
+        n,
+        h,
+        m_c,
+        MT,
+        c,
+        K.normal_sum(start, models, mu),
+        cones,
+        n_cones,
+        0.0,
+        VALUE_REL,
+        math.nan,
+        False,
+        IPM_MAX_ITER,
+        V,
+        WMT,
+        H,
+        N,
+    )
+    if status == K.OPTIMAL:
+        combine(start, Z, dim, z, u)
+        return status
+    u[:] = start
+    value = K.normal_sum(u, models, mu) + 1e-300
+    status, _, _, _ = K.barrier_solve(
+        u,
+        0.0,
+        A,
+        r,
+        w_r,
+        models,
+        mu,
+        f_max,
+        math.inf,
+        math.inf,
+        K.MIN_NORMAL,
+        K.barrier_degree(models, f_max, False) / abs(value),
+        0.0,
+        0.0,
+        VALUE_REL,
+        K.BARRIER_MAX_NEWTON,
+        *barrier_ws,
+    )
+    return status
+
+
+@njit(cache=True, error_model="numpy")
+def phi_newton(u, Z, dim, models, mu, f_max, tol, first, max_iter, phi, ws):
+    """Damped Newton on Φ over u + null(A) from a strictly feasible u (overwritten; ``phi``
+    = Φ(u)): the
+    iteration, line search and stop of :func:`grasp_forces.kernels.bhm_newton`, the step
+    from the reduced system (ZᵀHZ) y = Zᵀ∇Φ in the orthonormal basis Z (dim columns) in
+    place of the KKT system (the same step on A u = w, a dim × dim Cholesky instead of a
+    (4k + r)² LU). Returns (status, iterations, Φ); ``ws`` is the barrier workspace."""
+    g, H, d, trial, Hz, gz, T = ws[0], ws[1], ws[3], ws[4], ws[7], ws[8], ws[9]
+    size = u.shape[0]
+    for iteration in range(first, max_iter + 1):
+        K.phi_derivatives(u, models, mu, f_max, g, H)
+        for j in range(dim):
+            total = 0.0
+            for c in range(size):
+                total += Z[c, j] * g[c]
+            gz[j] = total
+            for l in range(j + 1):
+                Hz[j, l] = 0.0
+        for i in range(models.shape[0]):
+            b = U * i
+            for a in range(U):
+                for j in range(dim):
+                    total = 0.0
+                    for e in range(U):
+                        total += H[i, a, e] * Z[b + e, j]
+                    T[a, j] = total
+            for j in range(dim):
+                for l in range(j + 1):
+                    total = 0.0
+                    for a in range(U):
+                        total += Z[b + a, j] * T[a, l]
+                    Hz[j, l] += total
+        if not K.cholesky(Hz, dim):
+            return K.ERROR, iteration, K.phi_value(u, models, mu, f_max)
+        K.cholesky_solve(Hz, dim, gz)
+        decrement = 0.0
+        for c in range(size):
+            total = 0.0
+            for j in range(dim):
+                total += Z[c, j] * gz[j]
+            d[c] = total
+            decrement += g[c] * total
+        converged = 0.5 * decrement <= tol * (1.0 + abs(phi))
+        d_max, u_max = 0.0, 0.0
+        for c in range(size):
+            d_max = max(d_max, abs(d[c]))
+            u_max = max(u_max, abs(u[c]))
+        step_scale = d_max / (1.0 + u_max)
+        step = 1.0
+        while True:
+            for c in range(size):
+                trial[c] = u[c] - step * d[c]
+            phi_trial = K.phi_value(trial, models, mu, f_max)
+            if phi_trial < math.inf and (
+                (converged and step == 1.0)
+                or K.phi_change(u, trial, models, mu, f_max) <= -K.ARMIJO * step * decrement
+            ):
+                break
+            step *= 0.5
+            if step * step_scale < K.MIN_STEP:
+                return K.ERROR, iteration, phi
+        u[:] = trial
+        phi = phi_trial
+        if converged and step == 1.0:
+            return K.OPTIMAL, iteration, phi
+    return K.MAX_ITER, max_iter, phi
+
+
+@njit(cache=True)
+def _bhm(u, start, Z, dim, models, mu, f_max, ws):
+    """Newton on Φ from ``start`` (Z: a basis of null(A), dim columns): solve()'s stopping
+    rule at BHM_TOL, then on to BHM_FINAL_TOL (one more quadratically convergent step). Returns (status, iterations, Φ); u holds the forces."""
+    u[:] = start
+    phi = K.phi_value(u, models, mu, f_max)
+    if dim <= 0:  # the one solution of A u = w (or dependent rows: an error)
+        return (K.OPTIMAL if dim == 0 else K.ERROR), 0, phi
+    status, iterations, phi = phi_newton(
+        u, Z, dim, models, mu, f_max, BHM_TOL, 1, BHM_MAX_ITER, phi, ws
+    )
+    if status == K.OPTIMAL:
+        status, iterations, phi = phi_newton(
+            u, Z, dim, models, mu, f_max, BHM_FINAL_TOL, iterations + 1, BHM_MAX_ITER, phi, ws
+        )
+    return status, iterations, phi
+
+
+@njit(cache=True)
+def evaluate_batch(
+    positions,
+    normals,
+    models,
+    mu,
+    mu_t,
+    f_max,
+    wrenches,
+    do_bhm,
+    do_min_normal,
+    rank,
+    margin,
+    sigma,
+    bhm_x,
+    bhm_status,
+    bhm_iterations,
+    bhm_phi,
+    mn_x,
+    mn_status,
+    mn_value,
+):
+    """The loop of :func:`grasp_forces.batch.evaluate` over N grasps (outputs written in place).
+
+    A force status of :data:`~grasp_forces.kernels.ERROR` also marks a row whose feasibility
+    is within :data:`DECIDED` of the boundary: the caller solves it per grasp."""
+    n_grasps, k = positions.shape[0], positions.shape[1]
+    size = U * k
+    m = 0
+    for i in range(k):
+        m += K.X_DIMS[models[i]]
+    frames = np.zeros((k, 3, 3))
+    G, G_u, B = np.zeros((6, m)), np.zeros((6, size)), np.zeros((7, m))
+    gram = np.zeros((6, 6))
+    A = np.zeros((7, size))
+    rhs, w_r = np.zeros(7), np.zeros(6)
+    u, u0, u_p, u_int, start = (
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros(size),
+    )
+    S, lam = np.zeros((7, 7)), np.zeros(7)
+    ipm_ws = ipm_workspace(k)
+    barrier_ws = barrier_workspace(k)
+    no_limits = np.full(k, math.inf)
+    Z = barrier_ws[5]
+    for n in range(n_grasps):
+        largest = 0.0
+        for i in range(k):
+            K.default_frame(normals[n, i, 0], normals[n, i, 1], normals[n, i, 2], frames[i])
+            p = positions[n, i]
+            largest = max(largest, math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]))
+        K.grasp_maps(positions[n], frames, models, mu[n], mu_t[n], G, G_u)
+        w = wrenches[n]
+        r, unreachable = _rows(G, G_u, gram, A, w, w_r)
+        rank[n] = r
+        sigma[n] = sigma_min(G, largest if largest > 0.0 else 1.0, B) if r == 6 else 0.0
+        # The internal-force margin: max t, G x = 0, Σ f_n = 1, every cone shifted by t.
+        A[r, :] = 0.0
+        for i in range(k):
+            A[r, U * i] = 1.0 / K.mu_a(models[i], mu[n, i])
+        rhs[:r] = 0.0
+        rhs[r] = 1.0
+        t = _margin(u_int, u0, A, r + 1, rhs, models, mu[n], no_limits, ipm_ws, barrier_ws)
+        margin[n] = t
+        if not (do_bhm or do_min_normal):
+            continue
+        scale = 1.0 + math.sqrt(
+            w[0] ** 2 + w[1] ** 2 + w[2] ** 2 + w[3] ** 2 + w[4] ** 2 + w[5] ** 2
+        )
+        band = DECIDED * scale
+        if unreachable > 1e2 * CHECK_TOL * scale:
+            found = K.INFEASIBLE
+        elif unreachable > 1e-2 * CHECK_TOL * scale:
+            found = K.ERROR
+        else:
+            found = K.ERROR
+            # Force closure: the least-norm forces squeezed along the max-margin internal force.
+            if (
+                t > 0.0
+                and null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:]) >= 0
+                and squeeze_internal(start, u_p, u_int, t, models, mu[n], f_max[n], no_limits)
+            ):
+                found = K.OPTIMAL
+            if found != K.OPTIMAL:
+                found, bound = _feasible_start(
+                    start, A, r, w_r, models, mu[n], f_max[n], scale, ipm_ws, barrier_ws[5]
+                )
+                if found != K.OPTIMAL and found != K.INFEASIBLE:
+                    found, bound = K.phase_one(
+                        start,
+                        u,
+                        A,
+                        r,
+                        w_r,
+                        models,
+                        mu[n],
+                        f_max[n],
+                        scale,
+                        K.CLOSURE_TOL * scale,
+                        1.0,
+                        S,
+                        lam,
+                        *barrier_ws,
+                    )
+                if found != K.OPTIMAL and (found != K.INFEASIBLE or bound > -band):
+                    found = K.ERROR
+        bhm_x[n, :] = math.nan
+        bhm_phi[n] = math.nan
+        bhm_status[n] = found
+        if found == K.OPTIMAL and do_bhm:
+            # A basis of null(A) for Newton (phase one's barrier fallback leaves its own).
+            dim = null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:])
+            status, iterations, phi = _bhm(u, start, Z, dim, models, mu[n], f_max[n], barrier_ws)
+            bhm_status[n], bhm_iterations[n], bhm_phi[n] = status, iterations, phi
+            K.x_from_u(u, models, mu[n], mu_t[n], bhm_x[n])
+        mn_status[n] = found
+        mn_x[n, :] = math.nan
+        mn_value[n] = math.nan
+        if found == K.OPTIMAL and do_min_normal:
+            mn_status[n] = _min_normal(
+                u, start, A, r, w_r, models, mu[n], f_max[n], ipm_ws, barrier_ws
+            )
+            K.x_from_u(u, models, mu[n], mu_t[n], mn_x[n])
+            mn_value[n] = K.normal_sum(u, models, mu[n])
