@@ -303,4 +303,36 @@ def solve_conic(
     x = np.array(solution.x, dtype=float)
     if status == "infeasible":
         x = np.full(n, np.nan)
-    return BackendResult(x, status, message, int(solution.iterations))
+    info = {
+        "clarabel_status": name,
+        "cost_primal": float(solution.obj_val),
+        "cost_dual": float(solution.obj_val_dual),
+        "res_primal": float(solution.r_prim),
+        "res_dual": float(solution.r_dual),
+    }
+    return BackendResult(x, status, message, int(solution.iterations), info=info)
+
+
+def meets_tolerances(result: BackendResult, tol: float, primal_tol: float | None = None) -> bool:
+    """Whether the iterate :func:`solve_conic` returned meets Clarabel's optimality test at ``tol``.
+
+    Clarabel's test: relative primal and dual residuals below tol, and the duality gap
+    |p − d| below tol absolutely or relative to max(1, min(|p|, |d|)). ``primal_tol``
+    (default ``tol``) replaces tol for the primal residual, for a caller that checks the
+    primal point itself. Clarabel declares "Solved" only while also κ/τ ≤ 1 in its
+    homogeneous embedding, an absolute threshold: where the cost is large (Φ ≈ 3e9 at a
+    load of 1e9 N) κ/τ stays above 1 while the iterate already meets the test, and
+    Clarabel ends with a numerical error or a lack of progress. A primal iterate with
+    these residuals and this gap to a dual one is optimal to about ``tol`` whatever κ/τ
+    (weak duality), so callers may accept it.
+    """
+    info = result.info
+    if not np.all(np.isfinite(result.x)) or "cost_primal" not in info:
+        return False
+    primal, dual = info["cost_primal"], info["cost_dual"]
+    gap = abs(primal - dual)
+    return (
+        info["res_primal"] < (tol if primal_tol is None else primal_tol)
+        and info["res_dual"] < tol
+        and (gap < tol or gap < tol * max(1.0, min(abs(primal), abs(dual))))
+    )

@@ -1,4 +1,4 @@
-"""``"sdp"``: the friction cones as linear matrix inequalities P_i(x_i) ⪰ 0, solved with cvxpy.
+"""``"sdp"``: the friction cones as linear matrix inequalities P_i(x_i) ⪰ 0, solved as SDPs.
 
 The same blocks as BHM (:func:`grasp_forces.bhm.structure.block_basis`: eq. 13, the SF
 block of docs/bhm.md, 1 × 1 blocks f_n for FP and f_max − f_n for limits), so this is an exact,
@@ -7,48 +7,151 @@ independent reference for ``"bhm"`` and ``"bhm-newton"``:
 * ``objective="bhm"``: Φ = Σ tr(W_p,i P_i) + tr(W_i,i P_i⁻¹) (eq. 17) exactly, the
   inverse through the Schur-complement LMI [[P_i, R_i], [R_i, Y_i]] ⪰ 0 with
   R_i = W_i,i^{1/2}, so Y_i ⪰ R_i P_i⁻¹ R_i and min tr Y_i = tr(W_i,i P_i⁻¹);
-  1 × 1 blocks use w/s = ``inv_pos``;
 * ``objective="min_normal"``: Σ f_n subject to P_i ⪰ 0 — the SOCP's problem as an LMI.
 
 :func:`lmi_force_feasibility` is the LMI force-closure / force-feasibility test in
 the manner of Han, Trinkle & Li (IEEE T-RA 16(6), 2000).
-Solver: Clarabel by default (``solver="SCS"`` also works).
+
+Each problem is an :class:`LMIProgram` — min qᵀz s.t. E z = e and affine symmetric
+blocks C + Σ_j z_j A_j ⪰ 0 — handed straight to Clarabel (default; PSD triangle cones)
+or SCS (``solver="SCS"``), no modelling layer in between (docs/bhm.md, "The SDP").
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
+import scipy.sparse as sp
 
 from grasp_forces.bhm.objective import Weights
 from grasp_forces.bhm.start import NO_INTERIOR
 from grasp_forces.bhm.structure import block_basis, structure
-from grasp_forces.cvxpy_helper import run as run_cvxpy
+from grasp_forces.conic import meets_tolerances, solve_conic
 from grasp_forces.grasp import Grasp
-from grasp_forces.problem import BackendResult, ForceProblem
+from grasp_forces.problem import CHECK_TOL, BackendResult, ForceProblem
 from grasp_forces.registry import register_method
 from grasp_forces.scaling import problem_scaling
 from grasp_forces.validation import OptionError, choice, finite_vector
 
 SOLVERS = ("CLARABEL", "SCS")
+#: Clarabel's last iterate, where it stops short of "Solved", is accepted with its duality gap
+#: and dual residual within this multiple of ``tol`` (docs/bhm.md, "The SDP").
+REDUCED_TOL = 10.0
 
 
-def _blocks(grasp: Grasp, x):
-    """The cvxpy expressions of P's blocks: (P_i for every contact, f_max − f_n for every limit)."""
-    blocks, slacks = [], []
-    for s, contact in zip(grasp.slices(), grasp.contacts):
-        E = block_basis(contact)
-        xi = x[s]
-        blocks.append(sum(xi[j] * E[j] for j in range(contact.dim)))
-        if contact.f_max is not None:
-            slacks.append(contact.f_max - xi[contact.contact_model.normal_index])
-    return blocks, slacks
+@dataclass
+class LMIProgram:
+    """min qᵀz s.t. E z = e and C_b + Σ_j z_j A_bj ⪰ 0 for every block b (z: ``n`` variables).
+
+    A block is (C, {j: A_j}) with symmetric C and A_j; 1 × 1 blocks are scalar inequalities.
+    """
+
+    n: int
+    q: np.ndarray
+    E: np.ndarray
+    e: np.ndarray
+    blocks: list[tuple[np.ndarray, dict[int, np.ndarray]]] = field(default_factory=list)
+
+    def add(self, constant: np.ndarray, terms: dict[int, np.ndarray]) -> None:
+        self.blocks.append((np.atleast_2d(constant), terms))
 
 
-def _psd(M):
-    """M ⪰ 0 for a symmetric affine expression (1 × 1: a scalar inequality)."""
-    if M.shape == (1, 1):
-        return M[0, 0] >= 0
-    return 0.5 * (M + M.T) >> 0
+def svec_indices(size: int, triangle: str) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the svec of a size × size symmetric matrix, off-diagonals to carry √2.
+
+    ``"upper"``: the upper triangle column by column (Clarabel's PSD triangle cone);
+    ``"lower"``: the lower triangle column by column (SCS).
+    """
+    if triangle == "upper":
+        pairs = [(i, j) for j in range(size) for i in range(j + 1)]
+    else:
+        pairs = [(i, j) for j in range(size) for i in range(j, size)]
+    rows, cols = np.array(pairs, dtype=int).T
+    return rows, cols
+
+
+def conic_form(program: LMIProgram, triangle: str):
+    """(A, b, zero rows, non-negative rows, PSD sizes): A z + s = b with s = (0, 1 × 1 blocks, svec blocks).
+
+    s = svec(C + Σ z_j A_j) = b − A z, so b = svec C and column j of A is −svec A_j.
+    """
+    scalar = [block for block in program.blocks if block[0].shape == (1, 1)]
+    matrix = [block for block in program.blocks if block[0].shape != (1, 1)]
+    rows, b = [program.E], [program.e]
+    for C, terms in scalar + matrix:
+        size = C.shape[0]
+        i, j = svec_indices(size, triangle)
+        scale = np.where(i == j, 1.0, np.sqrt(2.0))
+        A = np.zeros((len(i), program.n))
+        for var, coefficient in terms.items():
+            A[:, var] = -scale * coefficient[i, j]
+        rows.append(A)
+        b.append(scale * C[i, j])
+    sizes = [C.shape[0] for C, _ in matrix]
+    return sp.csc_matrix(np.vstack(rows)), np.concatenate(b), len(program.e), len(scalar), sizes
+
+
+def _run(program: LMIProgram, solver: str, tol: float, max_iter: int, verbose: bool):
+    """(z, status, message, iterations, (primal, dual) objective) of ``program`` with ``solver``.
+
+    Clarabel's last iterate is accepted as optimal, whatever status Clarabel ended with,
+    when its duality gap and dual residual meet ``tol`` and its primal residual the
+    acceptance tolerance :data:`~grasp_forces.problem.CHECK_TOL`
+    (:func:`grasp_forces.conic.meets_tolerances`); :func:`grasp_forces.solve` then checks
+    the primal point itself, G x = w and the cones, as for every answer.
+    """
+    if solver == "SCS":
+        return _run_scs(program, tol, max_iter, verbose)
+    import clarabel
+
+    A, b, zero, nonneg, sizes = conic_form(program, "upper")
+    cones = [clarabel.ZeroConeT(zero)]
+    if nonneg:
+        cones.append(clarabel.NonnegativeConeT(nonneg))
+    cones += [clarabel.PSDTriangleConeT(size) for size in sizes]
+    result = solve_conic(None, program.q, A, b, cones, tol=tol, max_iter=max_iter, verbose=verbose)
+    name = result.info.get("clarabel_status", "")
+    status, message = result.status, result.message
+    if name == "Solved":
+        status = "optimal"
+    elif status != "infeasible" and meets_tolerances(
+        result, REDUCED_TOL * tol, max(tol, CHECK_TOL)
+    ):
+        status = "optimal"
+        info = result.info
+        message += (
+            f", at an iterate with gap {abs(info['cost_primal'] - info['cost_dual']):.2g}, "
+            f"residuals {info['res_primal']:.1e} (primal), {info['res_dual']:.1e} (dual)"
+        )
+    elif status == "optimal":  # AlmostSolved: reduced accuracy is not accepted
+        status = "error"
+        message += " (not accepted: the solver missed its tolerances)"
+    costs = (result.info.get("cost_primal", np.nan), result.info.get("cost_dual", np.nan))
+    return result.x, status, message, result.nit, costs
+
+
+#: SCS's status_val → the library's status; "inaccurate" optima are not accepted.
+_SCS_STATUS = {1: "optimal", -2: "infeasible", -7: "infeasible"}
+
+
+def _run_scs(program: LMIProgram, tol: float, max_iter: int, verbose: bool):
+    """:func:`_run` with SCS (first order: its iteration counts run to tens of thousands)."""
+    try:
+        import scs
+    except ImportError as exc:
+        raise OptionError("solver: 'SCS' needs the scs package (the 'solvers' extra)") from exc
+    A, b, zero, nonneg, sizes = conic_form(program, "lower")
+    cone = {"z": zero, "l": nonneg, "s": sizes}
+    settings = {"eps_abs": tol, "eps_rel": tol, "max_iters": max(max_iter, 100_000)}
+    solution = scs.SCS({"A": A, "b": b, "c": program.q}, cone, verbose=verbose, **settings).solve()
+    info = solution["info"]
+    status = _SCS_STATUS.get(int(info["status_val"]), "error")
+    message = f"SCS: {info['status']}"
+    z = np.asarray(solution["x"], dtype=float)
+    if status == "infeasible":
+        z = np.full(program.n, np.nan)
+    return z, status, message, int(info["iter"]), (float(info["pobj"]), float(info["dobj"]))
 
 
 def _check_solver(solver) -> str:
@@ -56,28 +159,81 @@ def _check_solver(solver) -> str:
     return choice(solver.upper() if isinstance(solver, str) else solver, "solver", SOLVERS)
 
 
-def _bhm_cost(cp, blocks, slacks, weights: Weights):
-    """Φ (eq. 17) with one Schur-complement LMI per block of size > 1; constraints and cost."""
-    constraints, cost = [], 0
-    for P, Wp, Wi in zip(blocks + slacks, weights.p_blocks, weights.i_blocks):
-        if P.shape in ((), (1, 1)):
-            scalar = P if P.shape == () else P[0, 0]
-            cost += Wp[0, 0] * scalar + Wi[0, 0] * cp.inv_pos(scalar)
-            continue
-        size = P.shape[0]
+def _independent_rows(grasp: Grasp, wrench: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(U_rᵀG, U_rᵀw): the r = rank G independent combinations of G x = w (G, w at rank 6);
+    ``wrench`` lies in range(G) (:func:`grasp_forces.solve` sees to it)."""
+    if grasp.rank == 6:
+        return np.asarray(grasp.G), wrench
+    U = grasp.svd[0][:, : grasp.rank].T
+    return U @ grasp.G, U @ wrench
+
+
+def _p_blocks(grasp: Grasp) -> list[tuple[np.ndarray, dict[int, np.ndarray]]]:
+    """P's blocks as (constant, {x index: coefficient}): every P_i(x_i), then every f_max − f_n."""
+    blocks, slacks = [], []
+    for s, contact in zip(grasp.slices(), grasp.contacts):
+        E = block_basis(contact)
+        blocks.append((np.zeros(E.shape[1:]), {s.start + j: E[j] for j in range(contact.dim)}))
+        if contact.f_max is not None:
+            normal = s.start + contact.contact_model.normal_index
+            slacks.append((np.full((1, 1), contact.f_max), {normal: -np.ones((1, 1))}))
+    return blocks + slacks
+
+
+def _phi_program(grasp: Grasp, wrench: np.ndarray, weights: Weights) -> tuple[LMIProgram, float]:
+    """(program, constant of Φ): Φ (eq. 17) with one Schur-complement LMI per block of P.
+
+    Variables z = (x, svec Y_b per block); block b: [[P_b(x), R_b], [R_b, Y_b]] ⪰ 0 with
+    R_b = W_i,b^{1/2}, cost tr(W_p,b P_b(x)) + tr Y_b. The constant is tr(W_p C) of the
+    f_max blocks (p_s f_max, 0 under the default weights).
+    """
+    blocks = _p_blocks(grasp)
+    sizes = [C.shape[0] for C, _ in blocks]
+    n = grasp.m + sum(s * (s + 1) // 2 for s in sizes)
+    q = np.zeros(n)
+    G, w = _independent_rows(grasp, wrench)
+    program = LMIProgram(n, q, np.hstack((G, np.zeros((len(w), n - grasp.m)))), w)
+    constant, offset = 0.0, grasp.m
+    for (C, terms), Wp, Wi, size in zip(blocks, weights.p_blocks, weights.i_blocks, sizes):
         values, vectors = np.linalg.eigh(Wi)
         R = (vectors * np.sqrt(values)) @ vectors.T
-        Y = cp.Variable((size, size), symmetric=True)
-        constraints.append(cp.bmat([[0.5 * (P + P.T), R], [R, Y]]) >> 0)
-        cost += cp.trace(Wp @ P) + cp.trace(Y)
-    return constraints, cost
+        full = np.zeros((2 * size, 2 * size))
+        full[:size, :size], full[:size, size:], full[size:, :size] = C, R, R
+        lifted = {}
+        for var, A in terms.items():
+            lifted[var] = np.zeros_like(full)
+            lifted[var][:size, :size] = A
+            q[var] += float((Wp * A).sum())
+        for i, j in zip(*svec_indices(size, "upper")):  # Y_b's entries: unit symmetric matrices
+            unit = np.zeros_like(full)
+            unit[size + i, size + j] = unit[size + j, size + i] = 1.0
+            lifted[offset] = unit
+            q[offset] = 1.0 if i == j else 0.0
+            offset += 1
+        program.add(full, lifted)
+        constant += float((Wp * C).sum())
+    return program, constant
+
+
+def _min_normal_program(grasp: Grasp, wrench: np.ndarray) -> LMIProgram:
+    """min Σ f_n s.t. G x = w, P_i(x)/min(1, μ) ⪰ 0 (the residual in newtons of f_n, as
+    :func:`grasp_forces.conic.cone_rows`), f_max − f_n ≥ 0."""
+    q = np.zeros(grasp.m)
+    q[grasp.normal_indices] = 1.0
+    G, w = _independent_rows(grasp, wrench)
+    program = LMIProgram(grasp.m, q, G, w)
+    blocks = _p_blocks(grasp)
+    scales = [1.0 / min(1.0, c.mu) for c in grasp.contacts] + [1.0] * len(blocks)
+    for (C, terms), scale in zip(blocks, scales):
+        program.add(scale * C, {j: scale * A for j, A in terms.items()})
+    return program
 
 
 @register_method(
     "sdp",
     models={"fp", "pcwf", "sf"},
     objectives=("bhm", "min_normal"),
-    description="friction cones as LMIs P_i ⪰ 0 via cvxpy: the BHM objective exactly, or min Σ f_n",
+    description="friction cones as LMIs P_i ⪰ 0 (Clarabel or SCS): the BHM objective exactly, or min Σ f_n",
     nondimensional=True,
 )
 def solve_sdp(
@@ -86,47 +242,54 @@ def solve_sdp(
     W_p=None,
     W_i=None,
     solver: str = "CLARABEL",
-    tol: float = 1e-8,
+    tol: float = 1e-9,
     max_iter: int = 200,
     verbose: bool = False,
 ) -> BackendResult:
     """The SDP of ``problem.objective`` (``"bhm"``: Φ with W_p, W_i; ``"min_normal"``: Σ f_n)."""
-    import cvxpy as cp
-
     solver = _check_solver(solver)
     grasp = problem.grasp
     if problem.objective == "min_normal" and (W_p is not None or W_i is not None):
         raise OptionError("W_p: the weights W_p, W_i belong to the 'bhm' objective only")
-    x = cp.Variable(grasp.m)
-    blocks, slacks = _blocks(grasp, x)
-    constraints = [problem.G @ x == problem.wrench]
     if problem.objective == "bhm":
         weights = Weights(structure(grasp.contacts), W_p, W_i)
-        lmis, cost = _bhm_cost(cp, blocks, slacks, weights)
-        constraints += lmis
+        program, constant = _phi_program(grasp, problem.wrench, weights)
     else:
-        # P_i / min(1, μ) ⪰ 0: the same LMI, its residual in newtons of f_n (conic.cone_rows).
-        scales = [1.0 / min(1.0, c.mu) for c in grasp.contacts]
-        constraints += [_psd(scale * P) for scale, P in zip(scales, blocks)] + [
-            s >= 0 for s in slacks
-        ]
-        cost = cp.sum(x[grasp.normal_indices])
-    cvx = cp.Problem(cp.Minimize(cost), constraints)
-    status, message, iterations = run_cvxpy(cvx, solver, tol, max_iter, verbose)
-    info = {"backend": f"cvxpy/{solver}"}
-    if problem.objective == "bhm":
-        singular = (
-            status == "optimal" and x.value is not None and _min_eigenvalue(grasp, x.value) <= 0.0
-        )
-        if singular or status in ("error", "infeasible"):
-            reached = np.asarray(x.value, dtype=float) if singular else None
-            fun = float(cvx.value) if singular else None
-            return _thin_interior(problem, solver, tol, message, iterations, info, reached, fun)
-    if status != "optimal" or x.value is None:
+        program, constant = _min_normal_program(grasp, problem.wrench), 0.0
+    z, status, message, iterations, (primal, dual) = _run(program, solver, tol, max_iter, verbose)
+    x = np.array(z[: grasp.m])
+    info = {"backend": solver.lower()}
+    if problem.objective != "bhm":
+        if status != "optimal":
+            return BackendResult(np.full(grasp.m, np.nan), status, message, iterations, info=info)
+        return BackendResult(x, "optimal", message, iterations, info=info)
+    singular = status == "optimal" and _min_eigenvalue(grasp, x) <= 0.0
+    fun = primal + constant if singular else None
+    if status == "optimal" and not singular:
+        fun = _phi(grasp, weights, x)
+        excess = fun - (dual + constant)
+        if not excess <= CHECK_TOL * (1.0 + abs(fun)):  # Φ of this x is not certified
+            status = "error"
+            message += (
+                f"; not accepted: Φ(x) = {fun:.10g} exceeds the dual bound by {excess:.3g} "
+                "(the solver's residuals hide part of Φ)"
+            )
+    if singular or status in ("error", "infeasible"):
+        reached = x if singular else None
+        return _thin_interior(problem, solver, tol, message, iterations, info, reached, fun)
+    if status != "optimal":
         return BackendResult(np.full(grasp.m, np.nan), status, message, iterations, info=info)
-    value = np.asarray(x.value, dtype=float)
-    fun = float(cvx.value) if problem.objective == "bhm" else None
-    return BackendResult(value, "optimal", message, iterations, fun=fun, info=info)
+    return BackendResult(x, "optimal", message, iterations, fun=fun, info=info)
+
+
+def _phi(grasp: Grasp, weights: Weights, x: np.ndarray) -> float:
+    """Φ(P(x)) = Σ_b tr(W_p,b P_b) + tr(W_i,b P_b⁻¹) (eq. 17) at an x with P(x) ≻ 0: the value of
+    the x returned, not the solver's estimate of it."""
+    total = 0.0
+    for (C, terms), Wp, Wi in zip(_p_blocks(grasp), weights.p_blocks, weights.i_blocks):
+        P = C + sum(x[j] * A for j, A in terms.items())
+        total += float((Wp * P).sum() + (Wi * np.linalg.inv(P)).sum())
+    return total
 
 
 def _thin_interior(
@@ -182,7 +345,7 @@ def _thin_interior(
         and t_star > accuracy * (1.0 + float(np.linalg.norm(units_wrench)))
     ):
         return BackendResult(
-            reached,
+            np.array(reached),
             "optimal",
             f"{message}; the optimum lies within the solver's tolerance of the "
             f"cone boundary (LMI margin {margin:.3g} N)",
@@ -202,12 +365,10 @@ def _thin_interior(
 
 def _min_eigenvalue(grasp: Grasp, x: np.ndarray) -> float:
     """λ_min of P(x), every block including the f_max ones."""
-    values = []
-    for s, contact in zip(grasp.slices(), grasp.contacts):
-        E = block_basis(contact)
-        values.append(np.linalg.eigvalsh(np.tensordot(x[s], E, axes=1)).min())
-        if contact.f_max is not None:
-            values.append(contact.f_max - x[s][contact.contact_model.normal_index])
+    values = [
+        np.linalg.eigvalsh(C + sum(x[j] * A for j, A in terms.items())).min()
+        for C, terms in _p_blocks(grasp)
+    ]
     return float(min(values))
 
 
@@ -227,34 +388,43 @@ def lmi_force_feasibility(
     f_max blocks, with t ≤ 1 + ‖wrench‖ to keep the problem bounded when internal
     forces exist. "Feasible" means t* > tol (1 + ‖wrench‖).
     """
-    import cvxpy as cp
-
     solver = _check_solver(solver)
     if not isinstance(grasp, Grasp):
         raise ValueError(f"grasp: expected a Grasp, got {type(grasp).__name__}")
-    G = grasp.grasp_map()
-    x = cp.Variable(grasp.m)
-    t = cp.Variable()
-    blocks, slacks = _blocks(grasp, x)
+    m = grasp.m
+    t = m  # z = (x, t)
+    q = np.zeros(m + 1)
+    q[t] = -1.0
+    blocks = _p_blocks(grasp)
     if wrench is None:
         w = np.zeros(6)
-        constraints = [G @ x == 0, cp.sum(x[grasp.normal_indices]) == 1]
-        slacks = []
+        G, _ = _independent_rows(grasp, w)
+        total = np.zeros((1, m + 1))
+        total[0, grasp.normal_indices] = 1.0
+        E = np.vstack((np.hstack((G, np.zeros((len(G), 1)))), total))
+        program = LMIProgram(m + 1, q, E, np.append(np.zeros(len(G)), 1.0))
+        blocks = blocks[: len(grasp.contacts)]  # no f_max blocks
     else:
         w = finite_vector(wrench, 6, "wrench")
-        constraints = [G @ x == w, t <= 1.0 + float(np.linalg.norm(w))]
-    constraints += [_psd(P - t * np.eye(P.shape[0])) for P in blocks] + [s >= t for s in slacks]
-    cvx = cp.Problem(cp.Maximize(t), constraints)
-    status, message, _ = run_cvxpy(cvx, solver, tol, 200, verbose)
-    if status != "optimal" or t.value is None:
+        unreachable = grasp.unreachable(w)
+        if unreachable > tol * (1.0 + float(np.linalg.norm(w))):
+            message = f"wrench not in the range of G: ‖(I − GG⁺)w‖ = {unreachable:.3e}"
+            return BackendResult(
+                np.full(m, np.nan), "infeasible", message, fun=-np.inf, info={"feasible": False}
+            )
+        G, w_r = _independent_rows(grasp, grasp.project_to_range(w) if unreachable else w)
+        program = LMIProgram(m + 1, q, np.hstack((G, np.zeros((len(G), 1)))), w_r)
+        program.add(np.full((1, 1), 1.0 + float(np.linalg.norm(w))), {t: -np.ones((1, 1))})
+    for C, terms in blocks:
+        program.add(C, terms | {t: -np.eye(C.shape[0])})
+    z, status, message, _, _ = _run(program, solver, tol, 200, verbose)
+    if status != "optimal":
         return BackendResult(
-            np.full(grasp.m, np.nan), status, message, fun=-np.inf, info={"feasible": False}
+            np.full(m, np.nan), status, message, fun=-np.inf, info={"feasible": False}
         )
-    margin = float(t.value)
+    margin = float(z[t])
     feasible = margin > tol * (1.0 + float(np.linalg.norm(w)))
     if wrench is None and grasp.rank < 6:
         feasible = False
         message += "; rank G < 6"
-    return BackendResult(
-        np.asarray(x.value, dtype=float), status, message, fun=margin, info={"feasible": feasible}
-    )
+    return BackendResult(np.array(z[:m]), status, message, fun=margin, info={"feasible": feasible})

@@ -155,13 +155,21 @@ def test_tiny_friction_phi_optimum_squeezes_by_the_closed_form(mu):
     np.testing.assert_allclose(sol.normal_forces, [expected, 1.0 + expected], rtol=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bhm's relative stop and Clarabel's tolerances accept Φ 5e-4 / 2e-2 "
-    'above its optimum at μ = 1e-16 (docs/bhm.md, "Scale")',
+@pytest.mark.parametrize(
+    "method",
+    [
+        pytest.param(
+            "bhm",
+            marks=pytest.mark.xfail(
+                strict=True, reason="the flow's relative stop accepts its start at μ = 1e-16"
+            ),
+        ),
+        "sdp",
+    ],
 )
-@pytest.mark.parametrize("method", ["bhm", "sdp"])
 def test_tiny_friction_phi_optimum_of_the_flow_and_the_sdp(method):
+    """An "optimal" answer is the closed-form optimum; the SDP cannot resolve a = μ f_n ≈ 1e-8
+    next to forces of 1e8 N, and its check of Φ(x) against the dual bound says so ("error")."""
     expected = tiny_friction_phi_optimum(1e-16)
     sol = solve(tiny_friction_grasp(1e-16), [0, 0, -1, 0, 0, 0], method)
     assert sol.status != "optimal" or abs(sol.normal_forces[0] / expected - 1) <= 1e-3, (
@@ -230,12 +238,14 @@ def limited_phi_optimum(f_max: float, load: float = 9.81, mu: float = 0.5) -> fl
 
 #: f_max = 9.81 (1 + δ) N against a need of 9.81 N per finger: δ, and the expected status per
 #: barrier method. bhm-newton resolves margins down to 1e-8 of the load; the flow's line
-#: search and Clarabel stop before it (an "error", never a wrong verdict); below the margin
-#: SOCP's accuracy no method claims either way, and a limit 1e-4 short is certified infeasible.
+#: search and Clarabel stop before it (an "error", never a wrong verdict); Clarabel's answer at
+#: 1e-6 has a singular P (its slack within Clarabel's tolerance of 0), accepted since the LMI
+#: test finds an interior; below the margin SOCP's accuracy no method claims either way, and a
+#: limit 1e-4 short is certified infeasible.
 NEAR_LIMIT = (
     (1e-2, {"bhm": "optimal", "bhm-newton": "optimal", "sdp": "optimal"}),
-    (1e-4, {"bhm": "optimal", "bhm-newton": "optimal", "sdp": "error"}),
-    (1e-6, {"bhm": "optimal", "bhm-newton": "optimal", "sdp": "error"}),
+    (1e-4, {"bhm": "optimal", "bhm-newton": "optimal", "sdp": "optimal"}),
+    (1e-6, {"bhm": "optimal", "bhm-newton": "optimal", "sdp": "optimal"}),
     (1e-8, {"bhm": "error", "bhm-newton": "optimal", "sdp": "error"}),
     (1e-11, {"bhm": "error", "bhm-newton": "error", "sdp": "error"}),
     (-1e-4, {"bhm": "infeasible", "bhm-newton": "infeasible", "sdp": "infeasible"}),
@@ -254,7 +264,8 @@ def test_barrier_methods_near_an_f_max_that_still_has_an_interior(delta, expecte
             np.testing.assert_allclose(
                 sol.normal_forces, fn, rtol=1e-6 if method == "sdp" else 1e-9, err_msg=method
             )
-            assert sol.normal_forces.max() < f_max
+            # the barrier keeps f_n < f_max; Clarabel's x to its tolerance of the limit
+            assert sol.normal_forces.max() < f_max * (1 + (1e-6 if method == "sdp" else 0.0))
 
 
 def test_f_max_equal_to_the_load_has_no_strict_interior():

@@ -157,8 +157,8 @@ def test_phi_beyond_double_precision_is_never_a_wrong_optimum():
 
 def test_phi_of_four_contacts_at_large_loads():
     """The random four-contact grasp at 1e6…1e9 N: Newton's optimum, compiled (default) and in
-    Python to tol 1e-14, against Clarabel's SDP where Clarabel reaches its tolerance (the SDP
-    is accurate to about 1e-6 of x there, the Python Newton to round-off)."""
+    Python to tol 1e-14, against Clarabel's SDP: the same Φ to 1e-6 at every load, and x to
+    1e-5 up to 1e8 N (at 1e9 N Φ is flat to 1e-7 across 1e-4 of x, and the SDP stops there)."""
     grasp = four_contacts()
     for s in (1e6, 1e7, 1e8, 1e9):
         wrench = s * WRENCHES["four_contacts"]
@@ -170,10 +170,9 @@ def test_phi_of_four_contacts_at_large_loads():
         scale = np.abs(tight.x).max()
         assert np.abs(compiled.x - tight.x).max() <= 1e-7 * scale, s
         sdp = solve(grasp, wrench, "sdp")
-        if s <= 1e8:
-            assert sdp.status == "optimal", (s, sdp.message)
-        if sdp.status == "optimal":
-            assert np.abs(sdp.x - tight.x).max() <= 1e-5 * scale, s
+        assert sdp.status == "optimal", (s, sdp.message)
+        assert sdp.fun == pytest.approx(tight.fun, rel=1e-6), s
+        assert np.abs(sdp.x - tight.x).max() <= (1e-5 if s <= 1e8 else 1e-3) * scale, s
 
 
 @pytest.mark.parametrize("make", [antipodal, four_contacts])
