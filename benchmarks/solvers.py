@@ -154,8 +154,9 @@ def _backends(info: MethodInfo) -> list[tuple[str, dict]]:
         return [(s, {"solver": s}) for s in sorted(qpsolvers.available_solvers)]
     if info.name == "sdp" and "solver" in options:
         return [(s.lower(), {"solver": s}) for s in CVXPY_SDP_SOLVERS if s in _installed_cvxpy()]
-    if "projection" in options:
-        return [(p, {"projection": p}) for p in PROJECTIONS]
+    if "projection" in options:  # the flow in the barrier metric, and the paper's per projection
+        frobenius = [(p, {"metric": "frobenius", "projection": p}) for p in PROJECTIONS]
+        return [("barrier", {})] + frobenius
     return [("", {})]
 
 

@@ -26,14 +26,14 @@ from functools import partial
 import numpy as np
 
 from grasp_forces.bhm import compiled
-from grasp_forces.bhm.flow import PROJECTIONS, STEP_RULES, gradient_flow
+from grasp_forces.bhm.flow import check_flow_options, gradient_flow
 from grasp_forces.bhm.grasp_data import GraspData, grasp_data
 from grasp_forces.bhm.newton import newton
 from grasp_forces.bhm.objective import Objective, interior
 from grasp_forces.bhm.start import feasible_start, no_start_status
 from grasp_forces.problem import BackendResult, ForceProblem
 from grasp_forces.registry import register_method
-from grasp_forces.validation import boolean, choice, optional_duration, positive_int, tolerance
+from grasp_forces.validation import boolean, optional_duration, positive_int, tolerance
 
 
 def _bhm_method(name: str, description: str):
@@ -88,15 +88,15 @@ def solve_bhm(
     W_p=None,
     W_i=None,
     projection: str = "reduced",
+    metric: str = "barrier",
     step: str = "bb",
     tol: float = 1e-9,
     max_iter: int = 20000,
     history: bool = False,
     time_limit: float | None = None,
 ) -> BackendResult:
-    """The gradient flow (21); ``projection`` ``"reduced"`` (default), ``"block"`` or ``"direct"``, ``step`` rule ``"bb"`` or ``"doubling"``."""
-    choice(projection, "projection", PROJECTIONS)
-    choice(step, "step", STEP_RULES)
+    """The gradient flow (21) in the ``metric`` ``"barrier"`` (default) or ``"frobenius"`` (the paper's: ``projection`` ``"reduced"``, ``"block"`` or ``"direct"``), ``step`` rule ``"bb"`` or ``"doubling"``."""
+    check_flow_options(projection, metric, step)
     data, obj, w_r, tol, max_iter, deadline = _setup(
         problem, W_p, W_i, tol, max_iter, history, time_limit
     )
@@ -104,8 +104,8 @@ def solve_bhm(
     if u is None:
         return BackendResult(np.full(problem.grasp.m, np.nan), no_start_status(how), how)
     record = _history(obj, u, "step_norm") if history else None
-    result = gradient_flow(data, obj, u, projection, step, tol, max_iter, record, deadline)
-    result.info["projection"] = projection
+    result = gradient_flow(data, obj, u, projection, step, tol, max_iter, record, deadline, metric)
+    result.info["projection"], result.info["metric"] = projection, metric
     return _finish(data, result, how, record)
 
 

@@ -32,12 +32,16 @@ from grasp_forces.grasp import Grasp
 from grasp_forces.problem import CHECK_TOL, BackendResult, ForceProblem
 from grasp_forces.registry import register_method
 from grasp_forces.scaling import problem_scaling
-from grasp_forces.validation import OptionError, choice, finite_vector
+from grasp_forces.validation import OptionError, choice, finite_vector, tolerance
 
 SOLVERS = ("CLARABEL", "SCS")
 #: Clarabel's last iterate, where it stops short of "Solved", is accepted with its duality gap
 #: and dual residual within this multiple of ``tol`` (docs/bhm.md, "The SDP").
 REDUCED_TOL = 10.0
+#: Default ``tol`` per objective: Φ's optimum sits in a flat valley, where Clarabel's x at
+#: 1e-8 is off by up to 2e-4 relative (random 2–8-contact grasps), at 1e-9 by 1e-5; Σ f_n is
+#: met on every instance at 1e-8, at 1e-9 not (docs/bhm.md, "The SDP").
+DEFAULT_TOL = {"bhm": 1e-9, "min_normal": 1e-8}
 
 
 @dataclass
@@ -242,12 +246,16 @@ def solve_sdp(
     W_p=None,
     W_i=None,
     solver: str = "CLARABEL",
-    tol: float = 1e-9,
+    tol: float | None = None,
     max_iter: int = 200,
     verbose: bool = False,
 ) -> BackendResult:
-    """The SDP of ``problem.objective`` (``"bhm"``: Φ with W_p, W_i; ``"min_normal"``: Σ f_n)."""
+    """The SDP of ``problem.objective`` (``"bhm"``: Φ with W_p, W_i; ``"min_normal"``: Σ f_n).
+
+    ``tol``: the solver's tolerances, by default :data:`DEFAULT_TOL` of the objective.
+    """
     solver = _check_solver(solver)
+    tol = DEFAULT_TOL[problem.objective] if tol is None else tolerance(tol)
     grasp = problem.grasp
     if problem.objective == "min_normal" and (W_p is not None or W_i is not None):
         raise OptionError("W_p: the weights W_p, W_i belong to the 'bhm' objective only")

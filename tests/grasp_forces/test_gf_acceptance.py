@@ -155,24 +155,15 @@ def test_tiny_friction_phi_optimum_squeezes_by_the_closed_form(mu):
     np.testing.assert_allclose(sol.normal_forces, [expected, 1.0 + expected], rtol=1e-9)
 
 
-@pytest.mark.parametrize(
-    "method",
-    [
-        pytest.param(
-            "bhm",
-            marks=pytest.mark.xfail(
-                strict=True, reason="the flow's relative stop accepts its start at μ = 1e-16"
-            ),
-        ),
-        "sdp",
-    ],
-)
+@pytest.mark.parametrize("method", ["bhm", "sdp"])
 def test_tiny_friction_phi_optimum_of_the_flow_and_the_sdp(method):
-    """An "optimal" answer is the closed-form optimum; the SDP cannot resolve a = μ f_n ≈ 1e-8
-    next to forces of 1e8 N, and its check of Φ(x) against the dual bound says so ("error")."""
+    """At μ = 1e-16 an "optimal" answer is the closed-form optimum, to 1e-6. Neither method can
+    resolve a = μ f_n ≈ 1e-8 next to forces of 1e8 N (the tangential forces the wrench leaves
+    to the lower finger are known to ε · 1e8 N): the flow's line search ends short of
+    stationarity, the SDP's Φ(x) exceeds its dual bound, and both say "error"."""
     expected = tiny_friction_phi_optimum(1e-16)
     sol = solve(tiny_friction_grasp(1e-16), [0, 0, -1, 0, 0, 0], method)
-    assert sol.status != "optimal" or abs(sol.normal_forces[0] / expected - 1) <= 1e-3, (
+    assert sol.status != "optimal" or abs(sol.normal_forces[0] / expected - 1) <= 1e-6, (
         sol.normal_forces
     )
 

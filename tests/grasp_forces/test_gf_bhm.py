@@ -228,7 +228,16 @@ def test_three_projections_give_identical_iterates(make, wrench, step):
     """
     grasp = make()
     runs = [
-        solve(grasp, wrench, "bhm", projection=p, history=True, step=step, max_iter=30)
+        solve(
+            grasp,
+            wrench,
+            "bhm",
+            metric="frobenius",
+            projection=p,
+            history=True,
+            step=step,
+            max_iter=30,
+        )
         for p in ("direct", "block", "reduced")
     ]
     reference = runs[0].info["history"]

@@ -89,11 +89,19 @@ def test_below_every_reachable_tol_the_flow_ends_at_the_round_off_stop(antipodal
     assert sol.residual <= 1e-10
 
 
-@pytest.mark.parametrize("projection", ["reduced", "block", "direct"])
-def test_every_projection_ends_optimal_from_the_warm_start_and_cold(antipodal, projection):
+@pytest.mark.parametrize(
+    ("metric", "projection"),
+    [
+        ("barrier", "reduced"),
+        ("frobenius", "reduced"),
+        ("frobenius", "block"),
+        ("frobenius", "direct"),
+    ],
+)
+def test_every_projection_ends_optimal_from_the_warm_start_and_cold(antipodal, metric, projection):
     newton = solve(antipodal, WRENCH, "bhm-newton")
     for warm in (WARM, None):
-        sol = solve(antipodal, WRENCH, "bhm", warm_start=warm, projection=projection)
+        sol = solve(antipodal, WRENCH, "bhm", warm_start=warm, metric=metric, projection=projection)
         assert sol.status == "optimal", sol.message
         assert np.abs(sol.x - newton.x).max() <= 1e-7 * (1.0 + np.abs(newton.x).max())
 
