@@ -40,6 +40,9 @@ STEP_RULES = ("bb", "doubling")
 
 #: ‖D‖ relative to ‖∇Φ‖ (same metric) at which the flow's decrease is at round-off: √ε.
 ROUNDOFF_STATIONARY = math.sqrt(np.finfo(float).eps)
+#: ‖D‖/‖∇Φ‖ in the barrier metric below which D is the round-off of ∇Φ: 100 ε. There the flow
+#: stops, for at large loads ‖∇Φ‖ (≈ the load) puts that floor above any absolute tol.
+ROUNDOFF_DIRECTION = 100.0 * np.finfo(float).eps
 
 
 def check_flow_options(projection: str, metric: str, step_rule: str) -> None:
@@ -235,15 +238,18 @@ def gradient_flow(
             d = struct.u_from_x(struct.X @ D)
         if frobenius:
             dual2 = float(gradient @ (gradient / weights_flat))
-        # ‖D‖ relative to ‖∇Φ‖ (same metric) once ‖∇Φ‖ > 1: the round-off of the computed D
-        # grows with ‖∇Φ‖, and an absolute test below it is never met (docs/bhm.md, "Step size").
-        scale = max(1.0, math.sqrt(dual2)) if frobenius else 1.0
-        if math.sqrt(norm2) <= tol * scale:
+        # Frobenius: ‖D‖ relative to ‖∇Φ‖ (same metric) once ‖∇Φ‖ > 1: the round-off of the
+        # computed D grows with ‖∇Φ‖, and an absolute test below it is never met (docs/bhm.md,
+        # "Step size"). Barrier: ‖D‖ itself is relative to P; the test is absolute, or D at the
+        # round-off of ∇Φ (docs/bhm.md, "The barrier metric").
+        size = math.sqrt(dual2)
+        limit = tol * max(1.0, size) if frobenius else max(tol, ROUNDOFF_DIRECTION * size)
+        if math.sqrt(norm2) <= limit:
             return data.result(
                 u,
                 phi,
                 "optimal",
-                f"‖D‖ = {math.sqrt(norm2):.2e} (‖∇Φ‖ = {scale:.3g}, {metric} metric)",
+                f"‖D‖ = {math.sqrt(norm2):.2e} (‖∇Φ‖ = {size:.3g}, {metric} metric)",
                 iteration - 1,
             )
         if step_rule == "bb" and iteration > 1:

@@ -121,8 +121,8 @@ def margin_tolerance(fn: float, e: float, floor: float) -> float:
     [
         ("bhm-newton", {"tol": 1e-14}, 1e-12, 1e-6, 1e9),
         ("bhm-newton", {}, 1e-7, None, 1e9),
-        ("bhm", {}, 1e-10, 1e-6, 1e8),
-        ("sdp", {}, 1e-4, None, 1e8),
+        ("bhm", {}, 1e-10, 1e-6, 1e9),
+        ("sdp", {}, 1e-4, None, 1e9),
     ],
 )
 def test_phi_optimum_is_the_si_one_at_every_load(method, options, fn_rel, margin_rel, max_load):
@@ -141,18 +141,15 @@ def test_phi_optimum_is_the_si_one_at_every_load(method, options, fn_rel, margin
             )
 
 
-def test_phi_beyond_double_precision_is_never_a_wrong_optimum():
-    """At 1e9 N the optimum sits 1e-9 of f_n inside the cone: Newton reaches it; an "optimal"
-    answer of the flow or Clarabel must still be it."""
+def test_phi_at_the_edge_of_double_precision():
+    """At 1e9 N the optimum sits 1e-9 of f_n inside the cone: the flow reaches f_n to round-off,
+    Newton (default tol 1e-8) to 1e-10 and Clarabel to its tolerance (1e-9)."""
     load = 1e9
     fn, _ = antipodal_phi_optimum(load)
-    for method in ("bhm", "bhm-newton", "sdp"):
+    for method, rtol in (("bhm", 1e-12), ("bhm-newton", 1e-10), ("sdp", 1e-8)):
         sol = solve(antipodal(), [0, 0, load, 0, 0, 0], method)
-        if method == "bhm-newton" or sol.status == "optimal":
-            assert sol.status == "optimal", (method, sol.message)
-            np.testing.assert_allclose(sol.normal_forces, fn, rtol=1e-9, err_msg=method)
-        else:
-            assert sol.status in ("error", "max_iter"), (method, sol.message)
+        assert sol.status == "optimal", (method, sol.message)
+        np.testing.assert_allclose(sol.normal_forces, fn, rtol=rtol, err_msg=method)
 
 
 def test_phi_of_four_contacts_at_large_loads():
@@ -293,3 +290,39 @@ def test_warm_started_ticks_across_a_change_of_force_unit(method, objective):
         if method == "qp" and previous is not None:
             assert sol.info["warm_started"] == (not unit_changes(previous.wrench, wrench)), load
         previous = sol
+
+
+#: The barrier methods' sweep: wrench scales (N) and, per grasp, its load at 1 N.
+SWEEP = (1e-6, 1e-3, 1.0, 1e3, 1e6, 1e7, 1e8, 1e9)
+SWEEP_GRASPS = {
+    "antipodal": (antipodal, np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])),
+    "four_contacts": (four_contacts, WRENCHES["four_contacts"]),
+    "soft_triple": (soft_triple, SOFT_LOAD),
+}
+#: Most iterations of the flow at any scale of the sweep. Measured: 22 (antipodal), 25
+#: (soft_triple), 18–31 for four_contacts up to 1e6 N and 129–789 from 1e7 N, where every
+#: contact's force lies within O(1) N of its cone at a load of 1e7 N and the redistribution of
+#: load along the cones is a mode the first-order flow resolves slowly (docs/bhm.md,
+#: "The barrier metric"); the paper's Frobenius flow ran into max_iter (20 000) from 1e4 N.
+FLOW_ITERATIONS = {"antipodal": 40, "four_contacts": 1000, "soft_triple": 40}
+
+
+@pytest.mark.parametrize("name", SWEEP_GRASPS)
+def test_barrier_methods_at_every_wrench_scale(name):
+    """bhm and sdp: socp's verdict, and Φ of Newton's optimum (the Python loop to tol 1e-14)
+    to 1e-6, at every scale 1e-6…1e9 N; the flow's iterations bounded across the sweep."""
+    make, load = SWEEP_GRASPS[name]
+    grasp = make()
+    iterations = []
+    for s in SWEEP:
+        wrench = s * load
+        verdict = solve(grasp, wrench, "socp").status
+        newton = solve(grasp, wrench, "bhm-newton", tol=1e-14, history=True)
+        assert verdict == newton.status == "optimal", (s, newton.message)
+        for method in ("bhm", "sdp"):
+            sol = solve(grasp, wrench, method)
+            assert sol.status == verdict, (method, s, sol.message)
+            assert sol.fun == pytest.approx(newton.fun, rel=1e-6), (method, s)
+            if method == "bhm":
+                iterations.append(sol.nit)
+    assert max(iterations) <= FLOW_ITERATIONS[name], iterations
