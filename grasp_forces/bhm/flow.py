@@ -243,8 +243,7 @@ def gradient_flow(
         # "Step size"). Barrier: ‖D‖ itself is relative to P; the test is absolute, or D at the
         # round-off of ∇Φ (docs/bhm.md, "The barrier metric").
         size = math.sqrt(dual2)
-        limit = tol * max(1.0, size) if frobenius else max(tol, ROUNDOFF_DIRECTION * size)
-        if math.sqrt(norm2) <= limit:
+        if math.sqrt(norm2) <= (tol * max(1.0, size) if frobenius else tol):
             return data.result(
                 u,
                 phi,
@@ -252,6 +251,12 @@ def gradient_flow(
                 f"‖D‖ = {math.sqrt(norm2):.2e} (‖∇Φ‖ = {size:.3g}, {metric} metric)",
                 iteration - 1,
             )
+        if not frobenius and math.sqrt(norm2) <= ROUNDOFF_DIRECTION * size:
+            r = math.sqrt(norm2) / size
+            message = f"‖D‖ = {math.sqrt(norm2):.2e}, at round-off (‖D‖/‖∇Φ‖ = {r:.1e} ≤ 100 ε)"
+            result = data.result(u, phi, "optimal", message, iteration - 1)
+            result.info["stationarity"] = r
+            return result
         if step_rule == "bb" and iteration > 1:
             s_vec = u - u_prev
             if frobenius:
