@@ -78,8 +78,10 @@ def test_fresh_solve_reaches_the_sdp_optimum_from_either_start(model, k):
             continue
         assert sol.info["start"] == "compiled cold start"
         reference = _sdp_phi(grasp, wrench)
-        if not reference.success:
-            continue  # Clarabel's SDP ends inaccurate on a few soft-finger grasps
+        if reference.message != "Clarabel: Solved":
+            # Clarabel's SDP ends inaccurate on a few soft-finger grasps; an iterate it
+            # stopped at short of "Solved" is no reference to 1e-8.
+            continue
         assert sol.fun == pytest.approx(reference.fun, rel=1e-8), squeeze
         seen[squeeze] += 1
         if min(seen.values()) >= 3:
