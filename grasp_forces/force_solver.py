@@ -2,7 +2,8 @@
 
 :class:`ForceSolver` is set up once for a grasp's structure (k contacts, their models,
 μ, μ_t, f_max, tolerance); each tick :meth:`ForceSolver.update` takes the new contact
-positions and normals (or a grasp map) and the wrench, and :meth:`ForceSolver.solve`
+positions and normals (or positions and whole contact frames, or a grasp map) and the
+wrench, and :meth:`ForceSolver.solve`
 runs ``bhm-newton`` (Φ of eq. 17 with W_p = W_i = I) as one compiled call
 (:func:`grasp_forces.kernels.tick`): the grasp map from the contact frames, Newton
 warm-started from the previous tick, and the acceptance check of
@@ -31,6 +32,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from grasp_forces import kernels as K
 from grasp_forces.api import solve
@@ -40,6 +42,10 @@ from grasp_forces.validation import positive_int, tolerance
 
 #: The inputs the kernel checks, by the index it reports.
 _FIELDS = ("positions", "normals", "wrench", "grasp_map")
+#: Largest deviation of a given frame from a rotation, |RᵀR − I| entrywise and |det R − 1|.
+FRAME_TOL = 1e-9
+#: Input modes of a tick: normals (frames made by the solver), given frames, a given grasp map.
+_NORMALS, _FRAMES, _MAP = 0, 1, 2
 _STATUS = {
     K.OPTIMAL: "optimal",
     K.INFEASIBLE: "infeasible",
@@ -127,28 +133,38 @@ class ForceSolver:
         self._u = np.zeros(K.U * k)
         self._x = np.zeros(self.m)
         self._buffer = np.zeros(K.tick_buffer_size(k))
-        self._given_map = False
+        self._mode = _NORMALS
         self._ready = False
         self._warm = False
 
-    def update(self, positions=None, normals=None, wrench=None, *, grasp_map=None) -> None:
-        """The new tick's data: contact ``positions`` and inward ``normals`` (k × 3, object frame)
-        or a ``grasp_map`` (6 × m, contact coordinates of docs/conventions.md), and the
-        ``wrench`` (6,); what is not given keeps its previous value. Shapes are checked here,
-        finiteness by the kernel (a ValueError naming the field either way)."""
+    def update(
+        self, positions=None, normals=None, wrench=None, *, frames=None, grasp_map=None
+    ) -> None:
+        """The new tick's data: contact ``positions`` (k × 3, object frame) with their inward
+        ``normals`` (k × 3) or their whole contact ``frames`` (k × 3 × 3 rotations, columns
+        x, y and the inward normal), or a ``grasp_map`` (6 × m, contact coordinates of
+        docs/conventions.md), and the ``wrench`` (6,); what is not given keeps its previous
+        value. Shapes are checked here, finiteness (and that frames are rotations) by the
+        solve (a ValueError naming the field either way)."""
         if grasp_map is not None:
-            if positions is not None or normals is not None:
+            if positions is not None or normals is not None or frames is not None:
                 raise ValueError(
-                    "grasp_map: give either a grasp map or positions and normals, not both"
+                    "grasp_map: give either a grasp map or the contacts' positions, not both"
                 )
             self._copy(grasp_map, self.G, "grasp_map")
-            self._given_map = True
+            self._mode = _MAP
+        elif frames is not None:
+            if positions is None or normals is not None:
+                raise ValueError("frames: give positions and frames together, without normals")
+            self._copy(positions, self.positions, "positions")
+            self._copy(frames, self.frames, "frames")
+            self._mode = _FRAMES
         elif positions is not None or normals is not None:
             if positions is None or normals is None:
                 raise ValueError("positions: positions and normals are given together")
             self._copy(positions, self.positions, "positions")
             self._copy(normals, self.normals, "normals")  # normalised by the kernel
-            self._given_map = False
+            self._mode = _NORMALS
         if wrench is not None:
             self._copy(wrench, self.wrench, "wrench")
         self._ready = True
@@ -166,16 +182,34 @@ class ForceSolver:
         """Forget the previous tick: the next solve starts cold (and from default tangents)."""
         self._warm = False
 
+    def warm_start(self, x) -> None:
+        """Start the next solve from ``x`` (m,) in the contact coordinates of the frames that
+        solve will use as the previous ones (given frames, or the last tick's)."""
+        self._copy(x, self._x, "x")
+        self._warm = True
+
     def solve(self) -> TickResult:
         """Solve this tick, warm-started from the previous one; see :class:`TickResult`."""
         if not self._ready:
             raise ValueError("update: give the contacts and the wrench before the first solve")
         start = time.perf_counter()
+        mode = self._mode
+        if mode == _FRAMES:
+            bad, index = _framed_grasp_map(
+                self.positions, self.frames, self.models, self.mu, self.mu_t, self.G, self._G_u
+            )
+            if bad:
+                self._ready = False
+                raise ValueError(
+                    f"frames[{index}]: must be a rotation (orthonormal, right-handed columns x, y, n)"
+                    if bad == _NOT_ROTATION
+                    else f"{('positions', 'frames')[bad - 1]}: contains NaN or inf"
+                )
         status, nit, fun, residual, margin, cold = K.tick(
             self.positions,
             self.normals,
             self.frames,
-            self._given_map,
+            mode != _NORMALS,
             self.models,
             self.mu,
             self.mu_t,
@@ -198,7 +232,7 @@ class ForceSolver:
         if status == K.BAD_NORMAL:
             self._ready = False
             raise ValueError(f"normals[{nit}]: must be a non-zero vector")
-        if status == K.ERROR and math.isnan(fun) and not self._given_map:
+        if status == K.ERROR and math.isnan(fun) and mode != _MAP:
             return self._fallback(start)  # G not certified full rank: the general path
         code = _STATUS.get(status, "error")
         message = "compiled bhm-newton tick"
@@ -230,7 +264,7 @@ class ForceSolver:
         c = self._template.contacts
         return Grasp.from_arrays(
             self.positions,
-            self.normals,
+            self.frames[:, :, 2],
             [x.mu for x in c],
             [x.model for x in c],
             [x.torsional_mu for x in c],
@@ -239,10 +273,12 @@ class ForceSolver:
         )
 
     def _fallback(self, start: float) -> TickResult:
-        """A tick whose grasp map is not certified full rank: ``solve(...)`` on the Grasp."""
-        for i in range(self.k):
-            n0, n1, n2 = self.normals[i]
-            K.default_frame(n0, n1, n2, self.frames[i])
+        """A tick whose grasp map is not certified full rank: ``solve(...)`` on the Grasp (in the
+        given frames, else the default ones)."""
+        if self._mode == _NORMALS:
+            for i in range(self.k):
+                n0, n1, n2 = self.normals[i]
+                K.default_frame(n0, n1, n2, self.frames[i])
         solution = solve(
             self._grasp(), self.wrench, "bhm-newton", tol=self.tol, max_iter=self.max_iter
         )
@@ -264,7 +300,7 @@ class ForceSolver:
 
     def solution(self, result: TickResult) -> Solution:
         """``result`` (this solver's latest tick) as a :class:`grasp_forces.Solution`."""
-        if self._given_map:
+        if self._mode == _MAP:
             raise ValueError(
                 "grasp_map: a Solution needs contact positions and normals, not a bare grasp map"
             )
@@ -282,3 +318,34 @@ class ForceSolver:
             wrench=self.wrench.copy(),
             info={"start": "warm" if result.warm else "cold"},
         )
+
+
+#: :func:`_framed_grasp_map`'s verdict on given frames that are not rotations.
+_NOT_ROTATION = 3
+
+
+@njit(cache=True)
+def _framed_grasp_map(positions, frames, models, mu, mu_t, G, G_u):
+    """G and G_u of given contact frames (:func:`grasp_forces.kernels.grasp_maps`) after checking
+    them: (0, 0), or (1, 0) / (2, 0) for a NaN or inf in the positions / frames, or
+    (:data:`_NOT_ROTATION`, i) when frame i is not a rotation to :data:`FRAME_TOL`."""
+    if not K.finite(positions.ravel()):
+        return 1, 0
+    if not K.finite(frames.ravel()):
+        return 2, 0
+    for i in range(frames.shape[0]):
+        R = frames[i]
+        for a in range(3):
+            for b in range(a, 3):
+                dot = R[0, a] * R[0, b] + R[1, a] * R[1, b] + R[2, a] * R[2, b]
+                if abs(dot - (1.0 if a == b else 0.0)) > FRAME_TOL:
+                    return _NOT_ROTATION, i
+        det = (
+            R[0, 0] * (R[1, 1] * R[2, 2] - R[2, 1] * R[1, 2])
+            - R[0, 1] * (R[1, 0] * R[2, 2] - R[2, 0] * R[1, 2])
+            + R[0, 2] * (R[1, 0] * R[2, 1] - R[2, 0] * R[1, 1])
+        )
+        if abs(det - 1.0) > FRAME_TOL:
+            return _NOT_ROTATION, i
+    K.grasp_maps(positions, frames, models, mu, mu_t, G, G_u)
+    return 0, 0

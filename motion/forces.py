@@ -16,10 +16,18 @@ A solver answer is accepted when its status is optimal and its x is finite; an
 exception raised by the solver counts as a failure of that rung.  Without any answer
 (no accepted forces yet) the result has ``success`` False and the pipeline commands the
 motion alone.
+
+When the configured method is ``bhm-newton`` with its default objective (and options no
+more than ``tol`` and ``max_iter``) and the solver is ``grasp_forces.solve`` itself, the
+first rung is a :class:`grasp_forces.force_solver.ForceSolver` tick — the compiled kernel
+``solve(..., "bhm-newton")`` runs, set up once for the grasp's structure and fed the
+contact frames C_i each tick — and a ``Grasp`` (and a ``Solution``) is built only for
+the rungs after it or on demand (:attr:`GraspForceGenerator.previous`).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -28,7 +36,7 @@ import numpy as np
 
 from grasp_forces import Contact, Grasp, Solution, solve
 from grasp_forces.cones import soc_map
-from motion.compliance import basis_fingertip_wrench
+from grasp_forces.force_solver import ForceSolver, TickResult
 from motion.contact_kinematics import wrench_basis
 from motion.quality import frame_contacts
 from motion.surfaces import Surface
@@ -117,15 +125,82 @@ def _accepted(sol) -> bool:
     return bool(sol.success) and bool(np.all(np.isfinite(sol.x)))
 
 
+#: The options of the configured ``bhm-newton`` rung that its compiled tick takes as well.
+TICK_OPTIONS = frozenset({"tol", "max_iter"})
+
+
+def contact_frames(obj: Surface, contacts: Sequence[ContactCoordinates], positions, frames) -> None:
+    """Write the contact points c_o(α_{o_i}) into ``positions`` (k × 3) and the frames
+    C_i = Gauss_o(α_{o_i}) R_ψᵢ³ into ``frames`` (k × 3 × 3): those of
+    :func:`solver_contacts`, without building Contacts."""
+    points, rotations = [], []
+    for eta in contacts:
+        geo = obj.local(eta.alpha_o)
+        points.append(geo.point)
+        (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = geo.frame.tolist()
+        c, s = math.cos(eta.psi), math.sin(eta.psi)
+        # [x y z] R_ψ³ = [c x − s y, −s x − c y, −z] (motion.contact_kinematics.R_psi3).
+        rotations.append(
+            (
+                (c * x0 - s * y0, -s * x0 - c * y0, -z0),
+                (c * x1 - s * y1, -s * x1 - c * y1, -z1),
+                (c * x2 - s * y2, -s * x2 - c * y2, -z2),
+            )
+        )
+    positions[:] = points
+    frames[:] = rotations
+
+
+def fingertip_wrenches(
+    fingertips: Sequence[Surface],
+    contacts: Sequence[ContactCoordinates],
+    X: np.ndarray,
+    B: np.ndarray,
+) -> np.ndarray:
+    """F_i^d of every finger (k × 6, row i in F_i): :func:`motion.compliance.basis_fingertip_wrench`
+    of the rows x_i of ``X`` (k × n, one contact model), in floats (a few 3-vectors per finger
+    cost less so than as numpy calls)."""
+    out = np.empty((len(contacts), 6))
+    for i, (finger, eta, w) in enumerate(zip(fingertips, contacts, (X @ B.T).tolist())):
+        geo = finger.local(eta.alpha_f)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = geo.frame.tolist()
+        p0, p1, p2 = geo.point.tolist()
+        a0, a1, a2, b0, b1, b2 = w  # B_i x_i = (f, τ) in L_f
+        # Ad^T_{g⁻¹} (f, τ) = (R f, p × R f + R τ) for g = g_{f l_f} = (R, p).
+        f0 = r00 * a0 + r01 * a1 + r02 * a2
+        f1 = r10 * a0 + r11 * a1 + r12 * a2
+        f2 = r20 * a0 + r21 * a1 + r22 * a2
+        out[i] = (
+            f0,
+            f1,
+            f2,
+            p1 * f2 - p2 * f1 + r00 * b0 + r01 * b1 + r02 * b2,
+            p2 * f0 - p0 * f2 + r10 * b0 + r11 * b1 + r12 * b2,
+            p0 * f1 - p1 * f0 + r20 * b0 + r21 * b1 + r22 * b2,
+        )
+    return out
+
+
+@dataclass
+class _Accepted:
+    """The last accepted answer: x (a copy) and how to make it a Solution on demand."""
+
+    x: np.ndarray
+    solution: Solution | None = None
+    tick: tuple | None = None  # (positions, frames, wrench, TickResult fields) of a compiled tick
+
+
 class GraspForceGenerator:
     """Optimal contact forces by any ``grasp_forces`` method, warm-started from the last
-    accepted solution (``self.previous``), with the fallback chain of this module.
+    accepted solution (:attr:`previous`), with the fallback chain of this module.
 
     Parameters: object and fingertip surfaces, friction μ, contact model, μ_t (m, for
     "sf"), ``method`` and ``objective`` of ``grasp_forces.solve`` and ``options`` for the
     configured method; ``fallbacks``: the solver rungs after it (empty: none; the
     ``"held"`` rung always follows); ``solver``: the function called as
-    ``grasp_forces.solve`` is (a test double wraps it to inject failures).
+    ``grasp_forces.solve`` is (a test double wraps it to inject failures; any function
+    but ``grasp_forces.solve`` itself also answers the configured rung, see the module
+    docstring).
     """
 
     def __init__(
@@ -148,11 +223,72 @@ class GraspForceGenerator:
         self.method, self.objective, self.options = method, objective, options
         self.fallbacks = tuple(fallbacks)
         self.solver = solver
-        self.previous: Solution | None = None
+        self._accepted: _Accepted | None = None
+        self._tick: ForceSolver | None = None
+        self._tick_key: tuple = ()
+        self._tick_warm = False  # whether the tick solver's warm start is the accepted x
+        self._positions, self._frames = np.zeros((0, 3)), np.zeros((0, 3, 3))  # its inputs
+
+    @property
+    def previous(self) -> Solution | None:
+        """The last accepted solver answer as a ``grasp_forces.Solution`` (None before the
+        first, or after :meth:`reset`); for a compiled tick it is built here, on demand."""
+        accepted = self._accepted
+        if accepted is None:
+            return None
+        if accepted.solution is None and accepted.tick is not None:
+            positions, frames, wrench, status, fun, nit, solve_time = accepted.tick
+            contacts = [
+                Contact(
+                    p,
+                    R[:, 2],
+                    mu=self.mu,
+                    model=self.model,
+                    torsional_mu=self.torsional_mu,
+                    tangent=R[:, 0],
+                )
+                for p, R in zip(positions, frames)
+            ]
+            accepted.solution = Solution(
+                x=accepted.x.copy(),
+                status=status,
+                success=True,
+                message="compiled bhm-newton tick",
+                fun=fun,
+                nit=nit,
+                solve_time=solve_time,
+                method=self.method,
+                objective_name="bhm",
+                grasp=Grasp(contacts),
+                wrench=wrench,
+            )
+        return accepted.solution
 
     def reset(self) -> None:
         """Forget the warm start and the forces the ``"held"`` rung carries over."""
-        self.previous = None
+        self._accepted = None
+        self._tick_warm = False
+        if self._tick is not None:
+            self._tick.reset()
+
+    def compiled(self) -> bool:
+        """Whether the configured rung runs as a compiled ``ForceSolver`` tick (module docstring)."""
+        return (
+            self.solver is solve
+            and self.method == "bhm-newton"
+            and self.objective in (None, "bhm")
+            and TICK_OPTIONS.issuperset(self.options)
+        )
+
+    def _tick_solver(self, k: int) -> ForceSolver:
+        """The ForceSolver of k contacts with the current μ, model, μ_t and options (set up
+        again only when one of them changes)."""
+        key = (k, self.model, self.mu, self.torsional_mu, tuple(sorted(self.options.items())))
+        if self._tick is None or key != self._tick_key:
+            self._tick = ForceSolver(k, self.model, self.mu, self.torsional_mu, **self.options)
+            self._tick_key, self._tick_warm = key, False
+            self._positions, self._frames = np.zeros((k, 3)), np.zeros((k, 3, 3))
+        return self._tick
 
     def _try(self, grasp: Grasp, wrench: np.ndarray, method: str, failures: list[str], **kwargs):
         """One solver rung: its solution when accepted, else None (the failure recorded)."""
@@ -166,19 +302,46 @@ class GraspForceGenerator:
         failures.append(f"{method}: {sol.status}: {sol.message}")
         return None
 
-    def _solve(self, grasp: Grasp, wrench: np.ndarray, failures: list[str]):
-        """(rung, accepted solution) of the first solver rung that answers, else ("", None)."""
-        sol = self._try(
-            grasp,
-            wrench,
-            self.method,
-            failures,
-            objective=self.objective,
-            warm_start=self.previous,
-            **self.options,
-        )
-        if sol is not None:
-            return self.method, sol
+    def _compiled_rung(
+        self, contacts, wrench: np.ndarray, failures: list[str]
+    ) -> TickResult | None:
+        """The configured rung as a ForceSolver tick: its result when accepted, else None."""
+        solver = self._tick_solver(len(contacts))
+        accepted = self._accepted
+        if not self._tick_warm:
+            if accepted is None:
+                solver.reset()
+            else:
+                solver.warm_start(accepted.x)
+        try:
+            contact_frames(self.object_surface, contacts, self._positions, self._frames)
+            solver.update(self._positions, wrench=wrench, frames=self._frames)
+            result = solver.solve()
+        except Exception as exc:  # noqa: BLE001 — as in _try: the next rung answers
+            failures.append(f"{self.method}: exception: {type(exc).__name__}: {exc}")
+            self._tick_warm = False
+            return None
+        self._tick_warm = result.success
+        if result.success:
+            return result
+        failures.append(f"{self.method}: {result.status}: {result.message}")
+        return None
+
+    def _solve(self, grasp: Grasp, wrench: np.ndarray, failures: list[str], configured: bool):
+        """(rung, accepted solution) of the first solver rung that answers, else ("", None);
+        ``configured``: the configured method is among them (not already tried compiled)."""
+        if configured:
+            sol = self._try(
+                grasp,
+                wrench,
+                self.method,
+                failures,
+                objective=self.objective,
+                warm_start=self.previous,
+                **self.options,
+            )
+            if sol is not None:
+                return self.method, sol
         for method in self.fallbacks:
             sol = self._try(grasp, wrench, method, failures)
             if sol is not None:
@@ -186,37 +349,62 @@ class GraspForceGenerator:
         return "", None
 
     def forces(self, contacts, wrench) -> GeneratedForces:
-        # One Grasp per tick (its Contacts validate their input once, at grasp_forces' boundary).
-        grasp = Grasp(
-            solver_contacts(self.object_surface, contacts, self.mu, self.model, self.torsional_mu)
-        )
         wrench = np.asarray(wrench, dtype=float)
         failures: list[str] = []
-        start = time.perf_counter()
-        rung, sol = self._solve(grasp, wrench, failures)
         residual = None
-        solve_time = time.perf_counter() - start
-        if sol is not None:
-            self.previous = sol
-            x, status, message = sol.x, str(sol.status), str(sol.message)
-        elif self.previous is not None:
-            x = carry_over(grasp, self.previous.x, wrench)
-            residual = float(np.linalg.norm(grasp.grasp_map() @ x - wrench))
-            rung, status = HELD, HELD
-            message = (
-                f"no rung answered ({'; '.join(failures)}); the last forces carried over leave "
-                f"‖Gx − w‖ = {residual:.3g} unbalanced"
+        start = time.perf_counter()
+        compiled = self.compiled()
+        tick = self._compiled_rung(contacts, wrench, failures) if compiled else None
+        if tick is not None:
+            solve_time = time.perf_counter() - start
+            rung, status, message = self.method, tick.status, tick.message
+            x = tick.x.copy()
+            solver = self._tick
+            assert solver is not None
+            self._accepted = _Accepted(
+                x,
+                tick=(
+                    solver.positions.copy(),
+                    solver.frames.copy(),
+                    solver.wrench.copy(),
+                    status,
+                    tick.fun,
+                    tick.nit,
+                    tick.solve_time,
+                ),
             )
         else:
-            x, status, message = np.full(grasp.m, np.nan), "failed", "; ".join(failures)
-        xs = grasp.split(x)
+            # One Grasp (its Contacts validate their input once, at grasp_forces' boundary).
+            grasp = Grasp(
+                solver_contacts(
+                    self.object_surface, contacts, self.mu, self.model, self.torsional_mu
+                )
+            )
+            rung, sol = self._solve(grasp, wrench, failures, configured=not compiled)
+            solve_time = time.perf_counter() - start
+            if sol is not None:
+                self._accepted = _Accepted(sol.x.copy(), solution=sol)
+                x, status, message = sol.x, str(sol.status), str(sol.message)
+            elif self._accepted is not None:
+                x = carry_over(grasp, self._accepted.x, wrench)
+                residual = float(np.linalg.norm(grasp.grasp_map() @ x - wrench))
+                rung, status = HELD, HELD
+                message = (
+                    f"no rung answered ({'; '.join(failures)}); the last forces carried over "
+                    f"leave ‖Gx − w‖ = {residual:.3g} unbalanced"
+                )
+            else:
+                x, status, message = np.full(grasp.m, np.nan), "failed", "; ".join(failures)
+            self._tick_warm = False  # the next compiled tick starts from the accepted x
         success = bool(rung)
-        wrenches = [
-            basis_fingertip_wrench(f, eta, x_i, self._basis) if success else np.full(6, np.nan)
-            for f, eta, x_i in zip(self.fingertip_surfaces, contacts, xs)
-        ]
+        X = x.reshape(len(contacts), -1)
+        wrenches = (
+            list(fingertip_wrenches(self.fingertip_surfaces, contacts, X, self._basis))
+            if success
+            else [np.full(6, np.nan) for _ in contacts]
+        )
         return GeneratedForces(
-            contact_forces=xs,
+            contact_forces=list(X),
             fingertip_wrenches=wrenches,
             success=success,
             status=status,
