@@ -107,3 +107,56 @@ def test_bad_input_names_the_field():
     solver.update(np.eye(3), np.array([[1.0, 0, 0], [0, 0, 0], [0, 0, 1.0]]), np.zeros(6))
     with pytest.raises(ValueError, match=r"normals\[1\]"):
         solver.solve()
+
+
+def _rotations(rng, normals):
+    """Frames with the given unit normals as z and random tangents (right-handed)."""
+    tangents = rng.normal(size=normals.shape)
+    tangents -= np.einsum("ij,ij->i", tangents, normals)[:, None] * normals
+    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+    return np.stack((tangents, np.cross(normals, tangents), normals), axis=2)
+
+
+def test_given_frames_match_solve_in_those_frames():
+    """Positions with whole contact frames (random tangents): the x of solve() on the grasp with
+    those tangents, tick after tick, the previous x warm-starting as it is."""
+    rng = np.random.default_rng(11)
+    solver = ForceSolver(3, "sf", mu=0.6, torsional_mu=0.004, tol=1e-12)
+    positions, normals = _random(rng, 3)
+    wrench = np.array([0.2, -0.1, 6.0, 0.01, 0.0, 0.02])
+    frames = _rotations(rng, normals)
+    for tick in range(6):
+        solver.update(positions, wrench=wrench, frames=frames)
+        result = solver.solve()
+        grasp = Grasp.from_arrays(positions, normals, 0.6, "sf", 0.004, tangents=frames[:, :, 0])
+        reference = solve(grasp, wrench, "bhm-newton", tol=1e-12)
+        assert result.success and reference.success and result.warm == (tick > 0)
+        np.testing.assert_allclose(
+            result.x, reference.x, rtol=0, atol=1e-10 * np.abs(reference.x).max()
+        )
+        np.testing.assert_allclose(result.to_solution().grasp.grasp_map(), grasp.grasp_map())
+        positions = positions + rng.normal(size=(3, 3)) * 1e-4
+        wrench = wrench + rng.normal(size=6) * 0.01
+    solver.warm_start(np.zeros(solver.m))  # not inside the cones: the tick restarts cold
+    solver.update(positions, wrench=wrench, frames=frames)
+    assert solver.solve().success
+
+
+def test_bad_frames_name_the_field():
+    rng = np.random.default_rng(3)
+    positions, normals = _random(rng, 3)
+    frames = _rotations(rng, normals)
+    solver = ForceSolver(3)
+    with pytest.raises(ValueError, match="frames"):
+        solver.update(positions, normals, np.zeros(6), frames=frames)
+    for i, bad in ((1, 1.01), (2, -1.0)):  # not unit length; left-handed
+        skewed = frames.copy()
+        skewed[i, :, 1] *= bad
+        solver.update(positions, wrench=np.ones(6), frames=skewed)
+        with pytest.raises(ValueError, match=rf"frames\[{i}\]: must be a rotation"):
+            solver.solve()
+    skewed = frames.copy()
+    skewed[0, 0, 0] = np.inf
+    solver.update(positions, wrench=np.ones(6), frames=skewed)
+    with pytest.raises(ValueError, match="frames: contains NaN"):
+        solver.solve()
