@@ -166,16 +166,31 @@ def run_loop(args: argparse.Namespace) -> int:
         raise ValueError(
             f"--methods: unknown method(s) {sorted(unknown)}; registered: {sorted(available_methods())}"
         )
+    scenarios = _names(args.scenarios)
+    unknown = set(scenarios) - set(loop.SCENARIOS)
+    if unknown or not scenarios:
+        raise ValueError(
+            f"--scenarios: unknown scenario(s) {sorted(unknown)}; choose from {list(loop.SCENARIOS)}"
+        )
     if not args.duration > 0:
         raise ValueError(f"--duration: must be positive, got {args.duration}")
     duration = 0.1 if args.quick else args.duration
     info, text = _machine()
     records = loop.run(
+        scenarios=scenarios,
         methods=methods[:1] if args.quick else methods,
         duration=duration,
         progress=not args.no_progress,
     )
     paths = loop.write(records, info, text, args.out, args.json)
+    if args.docs is not None:
+        command = (
+            f"OPENBLAS_NUM_THREADS=1 MUJOCO_GL=egl cosam bench loop{' --quick' if args.quick else ''} "
+            f"--scenarios {','.join(scenarios)} --methods {','.join(methods)} "
+            f"--duration {args.duration:g} --out {args.out} --docs {args.docs}"
+        )
+        loop.write_docs(records, text, command, args.docs)
+        paths.append(args.docs)
     _report(paths, paths[0])
     return 0
 
@@ -187,7 +202,15 @@ def run_all(args: argparse.Namespace) -> int:
         (run_solvers, {"k": None, "methods": None, "peers": True}),
         (run_projection, {"k_max": 10}),
         (run_batch, {"k": "3,4", "grasps": 10000}),
-        (run_loop, {"methods": "bhm-newton,socp", "duration": 2.0}),
+        (
+            run_loop,
+            {
+                "methods": "bhm-newton,socp",
+                "duration": 2.0,
+                "scenarios": "section-5,three-finger,allegro-like",
+                "docs": None,
+            },
+        ),
     ):
         func(argparse.Namespace(**vars(args), json=None, **extra))
     return 0
@@ -263,6 +286,21 @@ def add_parser(subparsers) -> None:
     )
     loop.add_argument(
         "--duration", type=float, default=2.0, help="simulated seconds per run (default 2)"
+    )
+    loop.add_argument(
+        "--scenarios",
+        default="section-5,three-finger,allegro-like",
+        help="comma-separated scenarios (default: the Section 5 pair, the three-finger hand "
+        "and the Allegro-like hand's four-finger grasp)",
+    )
+    loop.add_argument(
+        "--docs",
+        type=Path,
+        default=None,
+        metavar="FILE.md",
+        help="also put the table, the machine line and the command into FILE.md, between "
+        "its '<!-- cosam bench loop: begin -->' and '<!-- cosam bench loop: end -->' lines "
+        "(docs/benchmarks.md)",
     )
     loop.set_defaults(func=run_loop)
 

@@ -1,31 +1,42 @@
 """``cosam bench loop``: the per-tick cost of the CoSAM² controller, module by module, with and without physics.
 
-The scenarios are the simulation's own (:mod:`sim.experiment`): the Section 5 task
-(2 soft fingers on a ball) and the three-finger hand (3 point contacts with friction).
-The pipeline times its own modules (``CoSAM2Pipeline(profile=True)``: per tick
-``ControlCommand.timings``, docs/motion.md) — the Object Motion Generator, the
-Coordinated Motion Generator, the Grasping Force Generator (with its solver call,
-``ForceResult.solve_time``), the Compliance Motion Controller and the Inverse
-Kinematics (joint steps and the Jacobians it supplies) — and the whole ``step``, whose
-remainder is the pipeline's own work (contact coordinates from tactile data, bookkeeping).
+The scenarios are the simulation's own: the Section 5 task (2 soft fingers on a ball,
+:mod:`sim.experiment`), the three-finger hand (3 point contacts with friction) and the
+Allegro-like hand of ``cosam demo --scenario allegro-like`` with its four-finger grasp
+(:mod:`sim.hands`; MuJoCo's kinematics in the IK). The pipeline times its own modules
+(``CoSAM2Pipeline(profile=True)``: per tick ``ControlCommand.timings``, docs/motion.md) —
+the Object Motion Generator, the Coordinated Motion Generator, the Grasping Force
+Generator (with its solver rungs, ``ForceResult.solve_time``), the Compliance Motion
+Controller and the Inverse Kinematics (joint steps and the Jacobians it supplies) — and
+the whole ``step``, whose remainder is the pipeline's own work (contact coordinates from
+tactile data, bookkeeping). "controller" is the wall time of the call that turns the
+sensed state into joint commands: ``step``, and for the loaded hand the joint rates it
+feeds forward (``FeedforwardPipeline``).
 
 * **physics**: the closed loop in MuJoCo; a tick is the wall time between consecutive
-  ticks (sensing + ``step`` + the physics steps of one control period), sensing timed
-  separately;
+  ticks (sensing + the controller + the physics steps of one control period), sensing
+  timed separately;
 * **no physics**: the sensed states recorded in that run replayed through a fresh
   pipeline (its warm starts and start times evolve as in the run), so the controller
   sees realistic states and nothing else runs.
 
-Every part is reported by its median and 99th percentile; the control rate a tick leaves
-is 1 / (median tick), and the real-time factor of the physics run is the simulated time
-over the wall time it took (≥ 1: the simulated loop keeps up with real time).
+The first :data:`WARMUP_TICKS` task ticks of each run are not measured (first calls,
+caches); the compiled kernels have been loaded (or compiled) before, during the grasp
+acquisition. Every part is reported by its median and 99th percentile; the control rate
+a tick leaves is 1 / (median tick), and the real-time factor of the physics run is the
+simulated time over the wall time of its measured ticks (≥ 1: the simulated loop keeps
+up with real time).
 """
 
 from __future__ import annotations
 
+import argparse
 import itertools
+import os
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -40,10 +51,17 @@ MODULES = {
     "compliance": "compliance",
     "inverse kinematics": "ik",
 }
-#: The part of force generation spent in ``grasp_forces.solve``.
+#: The part of force generation spent in its solver rungs.
 SOLVE = "  of which solve"
-#: Scenario per number of fingers.
-SCENARIOS = {2: "section-5", 3: "three-finger"}
+#: The scenarios and their fingers: the Section 5 pair, the three-finger hand, the
+#: Allegro-like hand's four-finger grasp.
+SCENARIOS = {"section-5": 2, "three-finger": 3, "allegro-like": 4}
+#: The loaded hand's grasp preset (sim.hands.defaults.GRASPS).
+HAND_GRASP = "four"
+#: Task ticks at the start of each run that are not measured.
+WARMUP_TICKS = 20
+#: The lines of a markdown file between which :func:`write_docs` puts the table.
+DOCS_BEGIN, DOCS_END = "<!-- cosam bench loop: begin -->", "<!-- cosam bench loop: end -->"
 
 
 def parts_of(command) -> dict[str, float]:
@@ -56,60 +74,107 @@ def parts_of(command) -> dict[str, float]:
     return out
 
 
-def _accumulating(func: Callable, spent: list) -> Callable:
-    """``func`` adding its wall time to ``spent[0]`` (the simulator's sensing, outside the pipeline)."""
+def _timed(func: Callable, seconds: list) -> Callable:
+    """``func`` appending the wall time of each call to ``seconds``."""
 
     def timed(*args, **kwargs):
         start = time.perf_counter()
         try:
             return func(*args, **kwargs)
         finally:
-            spent[0] += time.perf_counter() - start
+            seconds.append(time.perf_counter() - start)
 
     return timed
 
 
-def _config(fingers: int, method: str, duration: float):
-    from sim.experiment import ExperimentConfig
+def _scenario(name: str, method: str, duration: float, folder: Path):
+    """A fresh scenario ``name`` with the force ``method``; the loaded hand is written into ``folder``."""
+    if name == "allegro-like":
+        from sim.hands.defaults import LIFT, OBJECT_MASS, OBJECT_RADIUS, ROTATE_DEG
+        from sim.hands.demo import build_from_args
 
-    return ExperimentConfig.for_scenario(SCENARIOS[fingers], method=method, duration=duration)
+        args = argparse.Namespace(
+            scenario=name,
+            hand=None,
+            hand_spec=None,
+            grasp=HAND_GRASP,
+            object_radius=OBJECT_RADIUS,
+            object_mass=OBJECT_MASS,
+            standoff=None,
+            approach_s=None,
+            law=None,
+            lam=None,
+            duration=duration,
+            method=method,
+            lift=LIFT,
+            rotate=ROTATE_DEG,
+        )
+        return build_from_args(args, folder)
+    from sim.experiment import ExperimentConfig, build
+
+    return build(ExperimentConfig.for_scenario(name, method=method, duration=duration))
 
 
-def with_physics(fingers: int, method: str, duration: float) -> tuple[list[dict], list, dict]:
-    """(per-tick parts, recorded sensed states, run facts) of a closed-loop run."""
-    from sim.experiment import build, make_loop
+def _run(scenario, loop, on_tick):
+    """The closed loop of ``scenario``: from the loaded hand's pre-shape and approach, else from
+    the grasp acquisition."""
+    from sim.hands.approach import LoadedHand
+    from sim.hands.scenario import run_hand
 
-    scenario = build(_config(fingers, method, duration))
+    if isinstance(scenario.hand, LoadedHand):
+        return run_hand(scenario, on_tick, loop)
+    return loop.run(scenario.config.duration, on_tick=on_tick)
+
+
+def with_physics(
+    name: str, method: str, duration: float, folder: Path
+) -> tuple[list[dict], list, dict]:
+    """(measured per-tick parts, recorded sensed states, run facts) of a closed-loop run."""
+    from sim.hands.scenario import FeedforwardPipeline
+    from sim.scenarios import make_loop
+
+    scenario = _scenario(name, method, duration, folder)
     scenario.pipeline.profile = True
     loop = make_loop(scenario)
     sensors = loop.sensors
-    spent, sensed = [0.0], []
-    sensors.sensed_reading = _accumulating(sensors.sensed_reading, spent)  # type: ignore[method-assign]
-    to_sensed_state = _accumulating(sensors.to_sensed_state, spent)
+    spent: list[float] = []  # the simulator's sensing (outside the pipeline) since the last tick
+    sensed: list = []
+    sensors.sensed_reading = _timed(sensors.sensed_reading, spent)  # type: ignore[method-assign]
+    to_sensed_state = _timed(sensors.to_sensed_state, spent)
 
     def recording(*args, **kwargs):
         sensed.append(to_sensed_state(*args, **kwargs))
         return sensed[-1]
 
     sensors.to_sensed_state = recording  # type: ignore[method-assign]
+    controller: list[float] = []
+    loop.pipeline.step = _timed(loop.pipeline.step, controller)  # type: ignore[method-assign]
     stamps: list[float] = []
     sensing: list[float] = []
     states: list = []
+    calls: list[float] = []
 
     def on_tick(_):
-        # Called after every task tick: its sensing (since the previous tick) and its sensed state.
+        # Called after every task tick: its sensing (since the previous tick), its controller
+        # call and its sensed state.
         stamps.append(time.perf_counter())
-        sensing.append(spent[0])
-        spent[0] = 0.0
+        sensing.append(sum(spent))
+        spent.clear()
         states.append(sensed[-1])
+        calls.append(controller[-1])
 
     wall = time.perf_counter()
-    log = loop.run(duration, on_tick=on_tick)
+    log = _run(scenario, loop, on_tick)
     wall = time.perf_counter() - wall
     ticks = [parts_of(record.command) for record in log.ticks[: len(stamps)]]
-    for tick, seconds, (a, b) in zip(ticks[1:], sensing[1:], itertools.pairwise(stamps)):
+    for tick, seconds, call, (a, b) in zip(
+        ticks[1:], sensing[1:], calls[1:], itertools.pairwise(stamps)
+    ):
         tick["sensing"] = seconds
+        tick["controller"] = call
         tick["tick"] = b - a
+    measured = ticks[WARMUP_TICKS + 1 :]
+    window = stamps[-1] - stamps[WARMUP_TICKS] if len(measured) else float("nan")
     facts = {
         "ticks": len(log.ticks),
         "dropped": log.dropped,
@@ -117,41 +182,58 @@ def with_physics(fingers: int, method: str, duration: float) -> tuple[list[dict]
         "control_dt_s": log.control_dt,
         "physics_timestep_s": log.timestep,
         "substeps": loop.substeps,
-        "real_time_factor": duration / wall,
+        "real_time_factor": len(measured) * log.control_dt / window,
+        "real_time_factor_whole_run": duration / wall,
+        "feedforward": isinstance(scenario.pipeline, FeedforwardPipeline),
     }
-    return ticks[1:], states, facts
+    return measured, states, facts
 
 
-def without_physics(fingers: int, method: str, duration: float, states: list) -> list[dict]:
-    """Per-tick parts of a fresh (profiling) pipeline stepped through the recorded ``states``."""
-    from sim.experiment import build
-
-    scenario = build(_config(fingers, method, duration))
+def without_physics(
+    name: str, method: str, duration: float, states: list, folder: Path
+) -> list[dict]:
+    """Measured per-tick parts of a fresh (profiling) pipeline stepped through the recorded ``states``."""
+    scenario = _scenario(name, method, duration, folder)
     pipeline = scenario.pipeline
     pipeline.profile = True
     dt = 1.0 / scenario.config.control_rate_hz
     ticks = []
     for sensed in states:
-        tick = parts_of(pipeline.step(sensed, dt))
-        tick["tick"] = tick["step"]
+        start = time.perf_counter()
+        command = pipeline.step(sensed, dt)
+        call = time.perf_counter() - start
+        tick = parts_of(command)
+        tick["controller"] = tick["tick"] = call
         ticks.append(tick)
-    return ticks[1:]  # the first tick fills the caches
+    return ticks[WARMUP_TICKS:]
 
 
 def _parts() -> list[str]:
     """Every part a tick is split into, in table order."""
     modules = list(MODULES)
     modules.insert(modules.index("force generation") + 1, SOLVE)
-    return ["sensing", *modules, "pipeline (rest)", "step", "physics + harness (rest)", "tick"]
+    return [
+        "sensing",
+        *modules,
+        "pipeline (rest)",
+        "step",
+        "feedforward rates",
+        "controller",
+        "physics + harness (rest)",
+        "tick",
+    ]
 
 
-def summarise(ticks: list[dict]) -> dict:
+def summarise(ticks: list[dict], feedforward: bool = False) -> dict:
     """Median, quartiles, 99th percentile (s) and share of the median tick of every part, plus the
-    pipeline's own remainder."""
+    pipeline's own remainder (and with ``feedforward`` the controller's time outside ``step``)."""
     for tick in ticks:
         tick["pipeline (rest)"] = tick["step"] - sum(tick.get(p, 0.0) for p in MODULES)
+        controller = tick.setdefault("controller", tick["step"])
+        if controller > tick["step"] and feedforward:
+            tick["feedforward rates"] = controller - tick["step"]
         if "sensing" in tick:
-            tick["physics + harness (rest)"] = tick["tick"] - tick["step"] - tick["sensing"]
+            tick["physics + harness (rest)"] = tick["tick"] - controller - tick["sensing"]
     out: dict[str, Any] = {}
     for part in _parts():
         values = [t[part] for t in ticks if part in t]
@@ -171,27 +253,45 @@ def summarise(ticks: list[dict]) -> dict:
 
 
 def run(
-    fingers=(2, 3), methods=("bhm-newton", "socp"), duration: float = 2.0, progress: bool = True
+    scenarios=tuple(SCENARIOS),
+    methods=("bhm-newton", "socp"),
+    duration: float = 2.0,
+    progress: bool = True,
 ) -> list[dict]:
-    """One record per (fingers, method, physics or not)."""
+    """One record per (scenario, method, physics or not)."""
     from tqdm import tqdm
 
     records = []
-    jobs = [(f, m) for f in fingers for m in methods]
-    for f, method in tqdm(jobs, desc="bench loop", disable=None if progress else True):
-        ticks, states, facts = with_physics(f, method, duration)
-        replay = without_physics(f, method, duration, states)
-        common = {"fingers": f, "scenario": SCENARIOS[f], "method": method, **facts}
-        records.append({**common, "physics": False, "samples": len(replay), **summarise(replay)})
-        records.append({**common, "physics": True, "samples": len(ticks), **summarise(ticks)})
+    jobs = [(name, m) for name in scenarios for m in methods]
+    with tempfile.TemporaryDirectory(prefix="cosam-bench-loop-") as tmp:
+        for i, (name, method) in enumerate(
+            tqdm(jobs, desc="bench loop", disable=None if progress else True)
+        ):
+            folder = Path(tmp) / str(i)
+            ticks, states, facts = with_physics(name, method, duration, folder / "physics")
+            replay = without_physics(name, method, duration, states, folder / "replay")
+            feedforward = facts["feedforward"]
+            common = {"scenario": name, "fingers": SCENARIOS[name], "method": method, **facts}
+            records.append(
+                {
+                    **common,
+                    "physics": False,
+                    "samples": len(replay),
+                    **summarise(replay, feedforward),
+                }
+            )
+            records.append(
+                {**common, "physics": True, "samples": len(ticks), **summarise(ticks, feedforward)}
+            )
     return records
 
 
 def table(records: list[dict]) -> str:
     """Median and 99th percentile of each part (share of the median tick), one column per
-    (fingers, method, physics); the control rate and the physics run's real-time factor."""
+    (scenario, method, physics); the control rate and the physics run's real-time factor."""
     header = ["part"] + [
-        f"{r['fingers']} fingers, {r['method']}, {'physics' if r['physics'] else 'no physics'}"
+        f"{r['scenario']} ({r['fingers']} fingers), {r['method']}, "
+        f"{'physics' if r['physics'] else 'no physics'}"
         for r in records
     ]
     rows = []
@@ -249,3 +349,20 @@ def tick_ok(record: dict) -> bool:
         and all(0 <= p <= tick for p in parts)
         and bool(np.isfinite(tick))
     )
+
+
+def write_docs(records: list[dict], machine_text: str, command: str, path: Path) -> None:
+    """Put the table of ``records``, with the machine line (the load at the start and, here,
+    at the end) and the ``command`` that made it, between the :data:`DOCS_BEGIN` and
+    :data:`DOCS_END` lines of the markdown file ``path``."""
+    text = Path(path).read_text()
+    if DOCS_BEGIN not in text or DOCS_END not in text.split(DOCS_BEGIN, 1)[1]:
+        raise ValueError(f"--docs: {path} has no {DOCS_BEGIN!r} … {DOCS_END!r} block")
+    head, rest = text.split(DOCS_BEGIN, 1)
+    tail = rest.split(DOCS_END, 1)[1]
+    load = os.getloadavg()[0]
+    block = (
+        f"{DOCS_BEGIN}\nCommand: `{command}`. Machine: {machine_text}; load average "
+        f"{load:.2f} at the end.\n\n{table(records)}\n{DOCS_END}"
+    )
+    Path(path).write_text(head + block + tail)

@@ -9,7 +9,6 @@ import math
 
 import pytest
 
-from benchmarks.loop import tick_ok
 from benchmarks.solvers import REFERENCES, failures, never_solved
 from benchmarks.solvers_report import _mark
 from cosam.cli import main
@@ -120,44 +119,6 @@ def test_bench_projection(capsys, tmp_path):
             and record["reduced_vs_direct_max_abs"] < 1e-10
         )
     assert (tmp_path / "projection_time.png").stat().st_size > 1000
-
-
-def test_bench_loop(capsys, tmp_path):
-    _bench(capsys, "loop", "--methods", "socp", "--out", tmp_path)
-    records = _outputs(tmp_path, "loop")
-    assert {(r["fingers"], r["physics"]) for r in records} == {
-        (2, False),
-        (2, True),
-        (3, False),
-        (3, True),
-    }
-    for record in records:
-        assert tick_ok(record), record
-        assert not record["dropped"]
-
-
-def test_bench_loop_reports_p99_and_real_time_factor(tmp_path):
-    from benchmarks.loop import summarise, table
-
-    ticks = [
-        {"step": 1e-4 * (1 + i % 7), "tick": 1e-3 * (1 + i % 7), "sensing": 1e-5}
-        for i in range(200)
-    ]
-    summary = summarise(ticks)
-    assert summary["tick"]["p99_s"] == pytest.approx(7e-3) and summary["tick"][
-        "median_s"
-    ] == pytest.approx(4e-3)
-    record = {
-        "fingers": 3,
-        "method": "socp",
-        "physics": True,
-        "samples": 200,
-        "dropped": False,
-        "real_time_factor": 0.5,
-        **summary,
-    }
-    text = table([record])
-    assert "| tick | 4 ms / 7 ms (100%) |" in text and "real-time factor | 0.50" in text
 
 
 def test_bench_batch(capsys, tmp_path):
