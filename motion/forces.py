@@ -133,22 +133,27 @@ def contact_frames(obj: Surface, contacts: Sequence[ContactCoordinates], positio
     """Write the contact points c_o(α_{o_i}) into ``positions`` (k × 3) and the frames
     C_i = Gauss_o(α_{o_i}) R_ψᵢ³ into ``frames`` (k × 3 × 3): those of
     :func:`solver_contacts`, without building Contacts."""
-    points, rotations = [], []
+    points: list[float] = []
+    entries: list[float] = []  # the frames' entries, row by row
     for eta in contacts:
         geo = obj.local(eta.alpha_o)
-        points.append(geo.point)
+        points.extend(geo.point.tolist())
         (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = geo.frame.tolist()
         c, s = math.cos(eta.psi), math.sin(eta.psi)
         # [x y z] R_ψ³ = [c x − s y, −s x − c y, −z] (motion.contact_kinematics.R_psi3).
-        rotations.append(
-            (
-                (c * x0 - s * y0, -s * x0 - c * y0, -z0),
-                (c * x1 - s * y1, -s * x1 - c * y1, -z1),
-                (c * x2 - s * y2, -s * x2 - c * y2, -z2),
-            )
+        entries += (
+            c * x0 - s * y0,
+            -s * x0 - c * y0,
+            -z0,
+            c * x1 - s * y1,
+            -s * x1 - c * y1,
+            -z1,
+            c * x2 - s * y2,
+            -s * x2 - c * y2,
+            -z2,
         )
-    positions[:] = points
-    frames[:] = rotations
+    positions.reshape(-1)[:] = points
+    frames.reshape(-1)[:] = entries
 
 
 def fingertip_wrenches(
