@@ -34,11 +34,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grasp_forces import Contact, Grasp, Solution, solve
+from grasp_forces import Grasp, Solution, solve
 from grasp_forces.cones import soc_map
 from grasp_forces.force_solver import ForceSolver, TickResult
 from motion.contact_kinematics import wrench_basis
-from motion.quality import frame_contacts
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates, ForceResult
 
@@ -46,25 +45,6 @@ from motion.types import ContactCoordinates, ForceResult
 FALLBACK_METHODS = ("bhm-newton", "socp")
 #: The last rung's name: the last accepted forces carried over to the new wrench.
 HELD = "held"
-
-
-def solver_contacts(
-    obj: Surface,
-    contacts: Sequence[ContactCoordinates],
-    mu: float,
-    model: str,
-    torsional_mu: float | None,
-) -> list[Contact]:
-    """grasp_forces Contacts at the current contacts, their frames being C_i = (L_f axes,
-    z = inward normal), so the solver's x_i are in the frames used by Section 4."""
-    return frame_contacts(
-        obj,
-        [eta.alpha_o for eta in contacts],
-        [eta.psi for eta in contacts],
-        mu,
-        model,
-        torsional_mu,
-    )
 
 
 def project_to_soc(y: np.ndarray) -> np.ndarray:
@@ -131,8 +111,9 @@ TICK_OPTIONS = frozenset({"tol", "max_iter"})
 
 def contact_frames(obj: Surface, contacts: Sequence[ContactCoordinates], positions, frames) -> None:
     """Write the contact points c_o(α_{o_i}) into ``positions`` (k × 3) and the frames
-    C_i = Gauss_o(α_{o_i}) R_ψᵢ³ into ``frames`` (k × 3 × 3): those of
-    :func:`solver_contacts`, without building Contacts."""
+    C_i = Gauss_o(α_{o_i}) R_ψᵢ³ into ``frames`` (k × 3 × 3): the axes of L_f, z the inward
+    normal, so the solver's x_i are in the frames used by Section 4 (those of
+    :func:`motion.quality.frame_contacts`, without building Contacts)."""
     points: list[float] = []
     entries: list[float] = []  # the frames' entries, row by row
     for eta in contacts:
@@ -163,8 +144,8 @@ def fingertip_wrenches(
     B: np.ndarray,
 ) -> np.ndarray:
     """F_i^d of every finger (k × 6, row i in F_i): :func:`motion.compliance.basis_fingertip_wrench`
-    of the rows x_i of ``X`` (k × n, one contact model), in floats (a few 3-vectors per finger
-    cost less so than as numpy calls)."""
+    of the rows x_i of ``X`` (k × n, one contact model), in floats (on 3-vectors cheaper than
+    numpy calls)."""
     out = np.empty((len(contacts), 6))
     for i, (finger, eta, w) in enumerate(zip(fingertips, contacts, (X @ B.T).tolist())):
         geo = finger.local(eta.alpha_f)
@@ -243,17 +224,6 @@ class GraspForceGenerator:
             return None
         if accepted.solution is None and accepted.tick is not None:
             positions, frames, wrench, status, fun, nit, solve_time = accepted.tick
-            contacts = [
-                Contact(
-                    p,
-                    R[:, 2],
-                    mu=self.mu,
-                    model=self.model,
-                    torsional_mu=self.torsional_mu,
-                    tangent=R[:, 0],
-                )
-                for p, R in zip(positions, frames)
-            ]
             accepted.solution = Solution(
                 x=accepted.x.copy(),
                 status=status,
@@ -264,7 +234,7 @@ class GraspForceGenerator:
                 solve_time=solve_time,
                 method=self.method,
                 objective_name="bhm",
-                grasp=Grasp(contacts),
+                grasp=self._framed_grasp(positions, frames),
                 wrench=wrench,
             )
         return accepted.solution
@@ -294,6 +264,24 @@ class GraspForceGenerator:
             self._tick_key, self._tick_warm = key, False
             self._positions, self._frames = np.zeros((k, 3)), np.zeros((k, 3, 3))
         return self._tick
+
+    def _grasp(self, contacts) -> Grasp:
+        """The tick's contacts as a Grasp in the frames C_i."""
+        positions, frames = np.empty((len(contacts), 3)), np.empty((len(contacts), 3, 3))
+        contact_frames(self.object_surface, contacts, positions, frames)
+        return self._framed_grasp(positions, frames)
+
+    def _framed_grasp(self, positions: np.ndarray, frames: np.ndarray) -> Grasp:
+        """The Grasp of contacts at ``positions`` with ``frames`` (its input checked once, at
+        grasp_forces' boundary)."""
+        return Grasp.from_arrays(
+            positions,
+            frames[:, :, 2],
+            self.mu,
+            self.model,
+            self.torsional_mu,
+            tangents=frames[:, :, 0],
+        )
 
     def _try(self, grasp: Grasp, wrench: np.ndarray, method: str, failures: list[str], **kwargs):
         """One solver rung: its solution when accepted, else None (the failure recorded)."""
@@ -379,12 +367,7 @@ class GraspForceGenerator:
                 ),
             )
         else:
-            # One Grasp (its Contacts validate their input once, at grasp_forces' boundary).
-            grasp = Grasp(
-                solver_contacts(
-                    self.object_surface, contacts, self.mu, self.model, self.torsional_mu
-                )
-            )
+            grasp = self._grasp(contacts)
             rung, sol = self._solve(grasp, wrench, failures, configured=not compiled)
             solve_time = time.perf_counter() - start
             if sol is not None:

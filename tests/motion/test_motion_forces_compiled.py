@@ -7,7 +7,8 @@ import pytest
 
 from grasp_forces import Grasp, solve
 from motion.compliance import fingertip_wrench
-from motion.forces import HELD, GraspForceGenerator, solver_contacts
+from motion.forces import HELD, GraspForceGenerator
+from motion.quality import frame_contacts
 from motion.surfaces import Plane, Sphere
 from motion.types import ContactCoordinates
 
@@ -67,7 +68,8 @@ def test_compiled_ticks_give_the_forces_of_solve_on_the_grasp():
         _assert_same(a, b, contacts)
         # The Solution built on demand is the answer on the grasp of these contacts.
         previous = fast.previous
-        grasp = Grasp(solver_contacts(Sphere(RHO), contacts, 0.5, "sf", 0.0025))
+        alphas, psis = [eta.alpha_o for eta in contacts], [eta.psi for eta in contacts]
+        grasp = Grasp(frame_contacts(Sphere(RHO), alphas, psis, 0.5, "sf", 0.0025))
         np.testing.assert_allclose(previous.x, np.concatenate(a.contact_forces), atol=0)
         np.testing.assert_allclose(previous.grasp.grasp_map(), grasp.grasp_map(), atol=1e-15)
         assert previous.success and previous.residual < 1e-9
