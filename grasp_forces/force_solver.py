@@ -3,18 +3,19 @@
 :class:`ForceSolver` is set up once for a grasp's structure (k contacts, their models,
 μ, μ_t, f_max, tolerance); each tick :meth:`ForceSolver.update` takes the new contact
 positions and normals (or positions and whole contact frames, or a grasp map) and the
-wrench, and :meth:`ForceSolver.solve`
-runs ``bhm-newton`` (Φ of eq. 17 with W_p = W_i = I) as one compiled call
-(:func:`grasp_forces.kernels.tick`): the grasp map from the contact frames, Newton
-warm-started from the previous tick, and the acceptance check of
-:func:`grasp_forces.solve`, with no allocation. It is the kernel ``solve(...,
+wrench, and :meth:`ForceSolver.solve` runs ``bhm-newton`` (Φ of eq. 17 with
+W_p = W_i = I) as one compiled call (:func:`grasp_forces.kernels.tick`): the grasp map
+from the contact frames, Newton warm-started from the previous tick, and the acceptance
+check of :func:`grasp_forces.solve`, with no allocation. It is the kernel ``solve(...,
 method="bhm-newton")`` runs (:mod:`grasp_forces.bhm.compiled`), so both give the same
 forces.
 
 Contact frames move continuously: each tangent is carried from the previous tick onto
 the new tangent plane (parallel transport), so a rolling contact never jumps at the
 default tangent's switch (docs/conventions.md), and the previous forces are mapped into
-the new frames through the object frame before they warm-start the tick.
+the new frames through the object frame before they warm-start the tick. Frames given
+by the caller (who moves them with the contacts, as the Grasping Force Generator does
+with its C_i, docs/motion.md) are used as they are, and so is the previous x in them.
 
 >>> import numpy as np
 >>> from grasp_forces.force_solver import ForceSolver

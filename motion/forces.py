@@ -186,7 +186,8 @@ class GraspForceGenerator:
     ``"held"`` rung always follows); ``solver``: the function called as
     ``grasp_forces.solve`` is (a test double wraps it to inject failures; any function
     but ``grasp_forces.solve`` itself also answers the configured rung, see the module
-    docstring).
+    docstring).  ``ForceResult.solve_time`` is the time of the solver rungs: the compiled
+    tick with its contact frames, the others without building their Grasp.
     """
 
     def __init__(
@@ -367,7 +368,9 @@ class GraspForceGenerator:
                 ),
             )
         else:
+            built = time.perf_counter()
             grasp = self._grasp(contacts)
+            start += time.perf_counter() - built  # solve_time: the rungs, not the Grasp
             rung, sol = self._solve(grasp, wrench, failures, configured=not compiled)
             solve_time = time.perf_counter() - start
             if sol is not None:
