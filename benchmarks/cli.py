@@ -208,7 +208,6 @@ def run_all(args: argparse.Namespace) -> int:
                 "methods": "bhm-newton,socp",
                 "duration": 2.0,
                 "scenarios": "section-5,three-finger,allegro-like",
-                "docs": None,
             },
         ),
     ):
@@ -311,4 +310,11 @@ def add_parser(subparsers) -> None:
         "folder: cosam bench all --out docs/benchmarks regenerates every result the docs show.",
     )
     _common(every, json_option=False)
+    every.add_argument(
+        "--docs",
+        type=Path,
+        default=None,
+        metavar="FILE.md",
+        help="also put the loop table into FILE.md (as cosam bench loop --docs)",
+    )
     every.set_defaults(func=run_all)
