@@ -303,10 +303,12 @@ class GraspForceGenerator:
         solver = self._tick_solver(len(contacts))
         accepted = self._accepted
         if not self._tick_warm:
-            if accepted is None:
-                solver.reset()
-            else:
+            # From the last accepted forces, as solve(..., warm_start=previous): cold when
+            # there are none, or none of this size.
+            if accepted is not None and accepted.x.shape == (solver.m,):
                 solver.warm_start(accepted.x)
+            else:
+                solver.reset()
         try:
             contact_frames(self.object_surface, contacts, self._positions, self._frames)
             solver.update(self._positions, wrench=wrench, frames=self._frames)

@@ -134,3 +134,23 @@ def test_bad_input_is_a_failed_rung_not_an_exception():
     assert result.status == HELD and result.failures[0].startswith(
         "bhm-newton: exception: ValueError: wrench"
     )
+
+
+def test_a_changed_number_of_contacts_starts_cold():
+    pcwf = {"mu": 0.5, "model": "pcwf", "method": "bhm-newton"}
+    fast = GraspForceGenerator(Sphere(RHO), [Sphere(0.01)] * 3, **pcwf)
+    slow = GraspForceGenerator(Sphere(RHO), [Sphere(0.01)] * 3, solver=_through, **pcwf)
+    tripod = [
+        ContactCoordinates(np.zeros(2), np.array([0.0, v]), 0.0)
+        for v in (np.pi / 2, np.pi / 2 + 2 * np.pi / 3, np.pi / 2 - 2 * np.pi / 3)
+    ]
+    a, b = fast.forces(tripod, WEIGHT), slow.forces(tripod, WEIGHT)
+    assert a.rung == b.rung == "bhm-newton"
+    fast.fingertip_surfaces.append(Sphere(0.01))
+    slow.fingertip_surfaces.append(Sphere(0.01))
+    four = [*tripod, ContactCoordinates(np.zeros(2), np.array([-0.5, 0.0]), 0.0)]
+    a, b = fast.forces(four, WEIGHT), slow.forces(four, WEIGHT)
+    assert a.rung == b.rung == "bhm-newton" and len(a.contact_forces) == 4
+    np.testing.assert_allclose(
+        np.concatenate(a.contact_forces), np.concatenate(b.contact_forces), atol=1e-7
+    )
