@@ -245,10 +245,11 @@ def summarise(ticks: list[dict], feedforward: bool = False) -> dict:
                 "q3_s": q3,
                 "p99_s": float(np.quantile(values, 0.99)),
             }
-    tick = out["tick"]["median_s"]
+    # A run that ended within its warm-up has no measured tick: no shares, no rate.
+    median_tick = out["tick"]["median_s"] if "tick" in out else float("nan")
     for part in out.values():
-        part["share"] = part["median_s"] / tick
-    out["control_rate_hz"] = 1.0 / tick
+        part["share"] = part["median_s"] / median_tick
+    out["control_rate_hz"] = 1.0 / median_tick
     return out
 
 
@@ -341,6 +342,8 @@ def write(records: list[dict], machine: dict, machine_text: str, out, json_path=
 
 def tick_ok(record: dict) -> bool:
     """Sanity of a record (for the smoke test): ticks measured, parts non-negative and within the tick."""
+    if "tick" not in record:
+        return False
     tick = record["tick"]["median_s"]
     parts = [record[p]["median_s"] for p in MODULES if p in record]
     return (

@@ -88,3 +88,11 @@ def test_feedforward_rates_are_the_controller_outside_step():
     ticks = [{"step": 1e-4, "controller": 1.5e-4, "tick": 1.5e-4} for _ in range(50)]
     summary = summarise(ticks, feedforward=True)
     assert summary["feedforward rates"]["median_s"] == pytest.approx(5e-5)
+
+
+def test_a_run_without_measured_ticks_still_makes_a_record_and_a_table():
+    summary = summarise([])
+    record = {**_record(summary), "samples": 0, "dropped": True}
+    assert summary["control_rate_hz"] != summary["control_rate_hz"]  # NaN
+    assert not tick_ok(record)
+    assert "| tick | – |" in table([record]) and "0 (dropped)" in table([record])
