@@ -21,12 +21,12 @@ def _through(grasp, wrench, method, **kwargs):
     return solve(grasp, wrench, method=method, **kwargs)
 
 
-def _pair(compiled_solver=solve, **options):
+def _pair(**options):
     """Two generators of one configuration, the compiled one and the general one."""
     kwargs = dict(mu=0.5, model="sf", torsional_mu=0.0025, method="bhm-newton", **options)
     tips = [Plane(), Plane()]
     return (
-        GraspForceGenerator(Sphere(RHO), tips, solver=compiled_solver, **kwargs),
+        GraspForceGenerator(Sphere(RHO), tips, **kwargs),
         GraspForceGenerator(Sphere(RHO), tips, solver=_through, **kwargs),
     )
 
@@ -66,11 +66,15 @@ def test_compiled_ticks_give_the_forces_of_solve_on_the_grasp():
         a, b = fast.forces(contacts, _wrench(t)), slow.forces(contacts, _wrench(t))
         assert a.rung == "bhm-newton" and not a.failures
         _assert_same(a, b, contacts)
-        # The Solution built on demand is the answer on the grasp of these contacts.
-        previous = fast.previous
+        # On the grasp of these contacts built from Contacts: the forces carry the wrench
+        # inside the cones, and the Solution built on demand is that answer.
         alphas, psis = [eta.alpha_o for eta in contacts], [eta.psi for eta in contacts]
         grasp = Grasp(frame_contacts(Sphere(RHO), alphas, psis, 0.5, "sf", 0.0025))
-        np.testing.assert_allclose(previous.x, np.concatenate(a.contact_forces), atol=0)
+        x = np.concatenate(a.contact_forces)
+        np.testing.assert_allclose(grasp.grasp_map() @ x, _wrench(t), atol=1e-9)
+        assert grasp.cone_margin(x) > 0
+        previous = fast.previous
+        np.testing.assert_allclose(previous.x, x, atol=0)
         np.testing.assert_allclose(previous.grasp.grasp_map(), grasp.grasp_map(), atol=1e-15)
         assert previous.success and previous.residual < 1e-9
 
