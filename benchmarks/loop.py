@@ -163,9 +163,7 @@ def with_physics(
         states.append(sensed[-1])
         calls.append(controller[-1])
 
-    wall = time.perf_counter()
     log = _run(scenario, loop, on_tick)
-    wall = time.perf_counter() - wall
     ticks = [parts_of(record.command) for record in log.ticks[: len(stamps)]]
     for tick, seconds, call, (a, b) in zip(
         ticks[1:], sensing[1:], calls[1:], itertools.pairwise(stamps)
@@ -183,7 +181,6 @@ def with_physics(
         "physics_timestep_s": log.timestep,
         "substeps": loop.substeps,
         "real_time_factor": len(measured) * log.control_dt / window,
-        "real_time_factor_whole_run": duration / wall,
         "feedforward": isinstance(scenario.pipeline, FeedforwardPipeline),
     }
     return measured, states, facts
