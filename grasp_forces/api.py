@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import time
 from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
 
+from grasp_forces.check_kernels import verify
 from grasp_forces.grasp import Grasp
 from grasp_forces.problem import (
     BackendResult,
@@ -15,7 +17,6 @@ from grasp_forces.problem import (
     Solution,
     accept,
     acceptance_tol,
-    residual_norm,
 )
 from grasp_forces.registry import MethodInfo, get_method
 from grasp_forces.scaling import Scaling, problem_scaling
@@ -164,29 +165,51 @@ def scaled_weights(W: np.ndarray | None, objective: str, work: Working) -> np.nd
 def unreachable_result(work: Working, m: int) -> BackendResult:
     """No x at all gives G x = w: "infeasible", decided before any backend runs (conic solvers
     stall on such inconsistent, rank-deficient equalities: Clarabel runs to max_iter)."""
-    return BackendResult(
-        np.full(m, np.nan),
-        "infeasible",
-        f"wrench not in the range of G: ‖(I − GG⁺)w‖ = {work.unreachable:.3e}",
-    )
+    return BackendResult(np.full(m, np.nan), "infeasible", unreachable_message(work.unreachable))
+
+
+def unreachable_message(unreachable: float) -> str:
+    """Why a wrench ``unreachable`` outside range(G) is "infeasible"."""
+    return f"wrench not in the range of G: ‖(I − GG⁺)w‖ = {unreachable:.3e}"
+
+
+#: ``units`` of a problem solved as given (:func:`grasp_forces.check_kernels.verify`).
+NO_UNITS = np.empty(0)
+NO_UNITS.setflags(write=False)
+
+
+def verified(
+    grasp: Grasp,
+    wrench: np.ndarray,
+    x: np.ndarray,
+    units: np.ndarray,
+    out: np.ndarray,
+    scratch: np.ndarray,
+) -> tuple[float, float]:
+    """(‖G x − w‖, :meth:`Grasp.cone_margin`) of x in the working units, one compiled call
+    that also writes x in the user's units (x · ``units``) into ``out``; ``scratch`` (6,)."""
+    residual, margin, squared = verify(x, grasp.G, wrench, *grasp.cone_arrays, units, out, scratch)
+    if squared == math.inf:  # x·x overflows: the exact (per-contact) margin
+        margin = grasp.cone_margin(x)
+    return residual, margin
 
 
 def checked(result: BackendResult, work: Working) -> tuple[np.ndarray, str, str]:
     """(x in the user's units, status, message) of a backend's result after the library's
     acceptance test (:func:`grasp_forces.problem.accept`), run in the working units."""
     x = result.x
-    status, message = accept(
-        result,
-        work.tol,
-        residual_norm(work.grasp, work.wrench, x),
-        work.grasp.cone_margin(x),
-        work.force,
-    )
-    scaling, units = work.scaling, work.units
-    if scaling is not None and units is not None:
-        x = x * units
-        message += _units_note(scaling.force, scaling.length)
-    return x, status, message
+    units = NO_UNITS if work.units is None else work.units
+    user_x = np.empty(len(x))
+    residual, margin = verified(work.grasp, work.wrench, x, units, user_x, np.empty(6))
+    status, message = accept(result, work.tol, residual, margin, work.force)
+    if work.scaling is not None and work.units is not None:
+        message += units_note(work.scaling)
+    return user_x, status, message
+
+
+def units_note(scaling: Scaling) -> str:
+    """What a message says of the units a problem was solved in."""
+    return _units_note(scaling.force, scaling.length)
 
 
 @lru_cache(maxsize=64)

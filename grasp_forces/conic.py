@@ -302,10 +302,15 @@ def solve_conic(
     return clarabel_result(solution, n)
 
 
+def clarabel_status(solution) -> tuple[str, str]:
+    """(the library's status, Clarabel's own name) of a Clarabel solution."""
+    name = str(solution.status).split(".")[-1]
+    return _STATUS.get(name, "error"), name
+
+
 def clarabel_result(solution, n: int) -> BackendResult:
     """A Clarabel solution's x, status (the library's vocabulary) and iterations."""
-    name = str(solution.status).split(".")[-1]
-    status = _STATUS.get(name, "error")
+    status, name = clarabel_status(solution)
     message = f"Clarabel: {name}"
     x = np.array(solution.x, dtype=float)
     if status == "infeasible":

@@ -278,6 +278,11 @@ class Grasp:
             return _read_only(np.zeros((0, 6)))
         return _read_only(self.svd[0][:, self.rank :].T.copy())
 
+    @property
+    def range_complement(self) -> np.ndarray:
+        """The (r, 6) orthonormal rows spanning range(G)^⊥ (r = 0 for a rank-6 G); read-only."""
+        return self._wrench_complement
+
     def unreachable(self, wrench: np.ndarray) -> float:
         """‖(I − G G⁺) w‖: the part of ``wrench`` outside range(G) (0 for a rank-6 G)."""
         if self.rank == 6:
@@ -322,18 +327,24 @@ class Grasp:
         return ConeMargins(self.contacts, self.offsets)
 
     @cached_property
+    def cone_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(model codes, μ, μ_t, f_max) of the contacts as the compiled kernels take them
+        (μ_t 1 where a model has none, f_max +inf where a contact has none); read-only."""
+        from grasp_forces.kernels import MODEL_CODES  # compiled kernels import this module
+
+        contacts = self.contacts
+        models = np.array([MODEL_CODES[c.model] for c in contacts], dtype=np.int64)
+        mu = np.array([c.mu for c in contacts])
+        mu_t = np.array([c.torsional_mu or 1.0 for c in contacts])
+        f_max = np.array([math.inf if c.f_max is None else c.f_max for c in contacts])
+        return _read_only(models), _read_only(mu), _read_only(mu_t), _read_only(f_max)
+
+    @cached_property
     def _margin_kernel(self) -> tuple:
         """(the compiled min-margin kernel, model codes, μ, μ_t, f_max) of the contacts."""
         from grasp_forces import kernels  # compiled kernels import this module: bound late
 
-        contacts = self.contacts
-        arrays = (
-            np.array([kernels.MODEL_CODES[c.model] for c in contacts], dtype=np.int64),
-            np.array([c.mu for c in contacts]),
-            np.array([c.torsional_mu or 1.0 for c in contacts]),
-            np.array([math.inf if c.f_max is None else c.f_max for c in contacts]),
-        )
-        return (kernels.cone_margin, *map(_read_only, arrays))
+        return (kernels.cone_margin, *self.cone_arrays)
 
     def cone_margins(self, x: np.ndarray) -> np.ndarray:
         """Per-contact signed distance of x inside its cone (:class:`grasp_forces.cones.ConeMargins`)."""

@@ -110,7 +110,21 @@ def accept(
     ``residual`` (‖Gx − w‖), ``margin`` (:meth:`Grasp.cone_margin`) and ``tol``
     (:func:`acceptance_tol`) are in the units the backend solved in, ``force`` N per force
     unit (1 unless nondimensionalised): violations are reported in N."""
-    status, message = result.status, str(result.message)
+    return verdict(
+        result.status, str(result.message), result.exact_cone, tol, residual, margin, force
+    )
+
+
+def verdict(
+    status: str,
+    message: str,
+    exact_cone: bool,
+    tol: float,
+    residual: float,
+    margin: float,
+    force: float,
+) -> tuple[str, str]:
+    """:func:`accept` on a backend's (status, message, exact_cone) given as values."""
     if status not in STATUSES:
         return "error", f"backend returned unknown status {status!r}: {message}"
     if status != "optimal":
@@ -118,7 +132,7 @@ def accept(
     if not residual <= tol:  # NaN fails too
         return "error", f"{message}; rejected: residual ‖Gx − w‖ = {residual:.3e} > {tol:.1e}"
     if not margin >= -tol:
-        if not result.exact_cone:  # an outer relaxation's optimum outside the exact cones
+        if not exact_cone:  # an outer relaxation's optimum outside the exact cones
             return "error", (
                 f"outer approximation: x leaves the exact friction cones by {-margin * force:.3e} N "
                 f"(its objective is a lower bound on the exact optimum); {message}"

@@ -25,23 +25,25 @@ from __future__ import annotations
 
 import math
 import time
-from typing import NamedTuple
 
 import clarabel
 import numpy as np
 
 from grasp_forces.api import (
+    NO_UNITS,
     Working,
-    checked,
     objective_value,
     scaled_weights,
-    unreachable_result,
+    units_note,
+    unreachable_message,
+    verified,
     working_problem,
 )
-from grasp_forces.conic import clarabel_result, settings, upper_csc
+from grasp_forces.check_kernels import working_wrench
+from grasp_forces.conic import clarabel_status, settings, upper_csc
 from grasp_forces.grasp import Grasp
-from grasp_forces.problem import BackendResult, Solution
-from grasp_forces.scaling import Scaling
+from grasp_forces.problem import CHECK_TOL, Solution, verdict
+from grasp_forces.scaling import Scaling, problem_scaling
 from grasp_forces.solvers.socp import SOCPData
 from grasp_forces.validation import (
     choice,
@@ -54,20 +56,37 @@ from grasp_forces.validation import (
 OBJECTIVES = ("min_normal", "min_norm")
 
 
-class SocpResult(NamedTuple):
+class SocpResult:
     """One tick's answer; ``x`` is a view of the solver's array, valid until its next
-    :meth:`SocpSolver.solve` (copy it to keep it)."""
+    :meth:`SocpSolver.solve` (copy it to keep it). ``message`` and ``fun`` are computed
+    when read."""
 
-    status: str
-    success: bool
-    message: str
-    x: np.ndarray
-    fun: float
-    nit: int
-    solve_time: float
-    grasp: Grasp
-    wrench: np.ndarray
-    objective: str
+    __slots__ = ("_solver", "_why", "grasp", "nit", "solve_time", "status", "wrench", "x")
+
+    def __init__(self, status, x, nit, solve_time, grasp, wrench, solver, why):
+        self.status, self.x, self.nit, self.solve_time = status, x, nit, solve_time
+        self.grasp, self.wrench, self._solver, self._why = grasp, wrench, solver, why
+
+    @property
+    def objective(self) -> str:
+        return self._solver.objective
+
+    @property
+    def success(self) -> bool:
+        return self.status == "optimal"
+
+    @property
+    def message(self) -> str:
+        """The acceptance test's message, and the units the tick was solved in."""
+        message, scaling = self._why
+        return message if scaling is None else message + units_note(scaling)
+
+    @property
+    def fun(self) -> float:
+        """The objective at x (the solver's weights for ``"min_norm"``); NaN without an x."""
+        solver = self._solver
+        value = objective_value(self.grasp, solver.objective, solver.weights, self.x)
+        return math.nan if value is None else value
 
     def to_solution(self) -> Solution:
         """The same answer as a :class:`grasp_forces.Solution` (a copy of x)."""
@@ -90,6 +109,12 @@ class SocpResult(NamedTuple):
 class SocpSolver:
     """min Σ f_n (``"min_normal"``) or xᵀWx (``"min_norm"``) over the exact friction cones,
     tick after tick, for grasps of one structure.
+
+    A tick is one compiled call that writes the working wrench into Clarabel's b
+    (:func:`grasp_forces.check_kernels.working_wrench`), Clarabel's update and solve, and
+    one compiled call for the acceptance quantities and x in the user's units
+    (:func:`grasp_forces.api.verified`); the working grasp, its arrays and the units are
+    looked up again only when the grasp or the units change.
 
     Parameters
     ----------
@@ -123,8 +148,15 @@ class SocpSolver:
         self.tol, self.max_iter = tolerance(tol), positive_int(max_iter, "max_iter")
         self.grasp = grasp
         self.wrench: np.ndarray | None = None
-        self._x = np.empty(grasp.m)
+        self._x = np.empty(grasp.m)  # x in the user's units, the result's view
+        self._w = np.empty(6)  # the working wrench
+        self._scratch = np.empty(6)
         self._solver: clarabel.DefaultSolver | None = None  # built on the first solve
+        self._of: tuple = (None, None)  # the (grasp, units) the arrays below are for
+        self._work: Grasp = grasp  # the working grasp
+        self._units, self._force, self._length = NO_UNITS, 1.0, 1.0
+        self._scaling: Scaling | None = None
+        self._changes: dict | None = None  # data Clarabel must be given before the next solve
         self._A_of: Grasp | None = None  # the working grasp whose A (and q) Clarabel holds
         self._P_of: Scaling | None = None  # the units its P was built for
         self._P_nnz = 0
@@ -146,85 +178,96 @@ class SocpSolver:
 
     def solve(self) -> SocpResult:
         """Solve this tick (see :class:`SocpResult`)."""
-        if self.wrench is None:
+        wrench = self.wrench
+        if wrench is None:
             raise ValueError("wrench: give a wrench (update) before the first solve")
         start = time.perf_counter()
-        grasp, wrench, m = self.grasp, self.wrench, self.grasp.m
-        work = working_problem(grasp, wrench, self.objective, True)
-        result = self._clarabel(work) if work.reachable else unreachable_result(work, m)
-        x, status, message = checked(result, work)
-        self._x[:] = x
-        fun = objective_value(grasp, self.objective, self.weights, self._x)
+        grasp = self.grasp
+        scaling = problem_scaling(grasp, wrench, self.objective)
+        of_grasp, of_scaling = self._of
+        if grasp is not of_grasp or scaling != of_scaling:
+            self._prepare(grasp, scaling)
+        work, w = self._work, self._w
+        unreachable, size = working_wrench(
+            wrench, self._force, self._length, work.range_complement, w, self._b
+        )
+        tol = CHECK_TOL * (1.0 + size)
+        nit = 0
+        if unreachable > tol:  # as solve(): decided before Clarabel runs
+            status, message, x = "infeasible", unreachable_message(unreachable), None
+        else:
+            status, message, x, nit = self._clarabel()
+        if x is None:
+            x = np.full(grasp.m, np.nan)
+        residual, margin = verified(work, w, x, self._units, self._x, self._scratch)
+        status, message = verdict(status, message, True, tol, residual, margin, self._force)
+        why = (message, self._scaling)
         return SocpResult(
-            status,
-            status == "optimal",
-            message,
-            self._x,
-            math.nan if fun is None else fun,
-            result.nit,
-            time.perf_counter() - start,
-            grasp,
-            wrench,
-            self.objective,
+            status, self._x, nit, time.perf_counter() - start, grasp, wrench, self, why
         )
 
-    def _P(self, work: Working):
-        """The upper triangle of 2W in the working units (Clarabel's zero P for ``"min_normal"``)."""
+    def _prepare(self, grasp: Grasp, scaling: Scaling | None) -> None:
+        """The working grasp and units of a new grasp or new units, and what Clarabel must be given."""
+        work = working_problem(grasp, self.wrench, self.objective, True)
+        self._of, self._work, self._scaling = (grasp, scaling), work.grasp, scaling
+        self._units = NO_UNITS if work.units is None else work.units
+        self._force = work.force
+        self._length = 1.0 if scaling is None else scaling.length
         data = work.grasp.derived("socp", SOCPData)
-        if self.objective != "min_norm":
-            return data.P_zero
+        changes: dict = {}
+        if work.grasp is not self._A_of:
+            self._b = data.b.copy()
+            changes["A"] = data.A.data
+        if self.objective == "min_norm" and (self._solver is None or scaling != self._P_of):
+            P = self._P(work)
+            if self._solver is not None and P.nnz != self._P_nnz:
+                self._solver = None  # P's sparsity changed: set up afresh
+            changes["P"], self._P_nnz = P, P.nnz
+        self._changes = changes
+        self._A_of, self._P_of = work.grasp, scaling
+
+    def _P(self, work: Working):
+        """The upper triangle of 2W in the working units (``"min_norm"``)."""
+        data = work.grasp.derived("socp", SOCPData)
         W = scaled_weights(self.weights, self.objective, work)
         return data.P_identity if W is None else upper_csc(2.0 * W)
 
-    def _clarabel(self, work: Working) -> BackendResult:
-        """Clarabel on the working problem, its data updated in place."""
-        units = work.scaling  # P depends on the units of x only (None: as given)
-        solver = self._solver
+    def _clarabel(self) -> tuple[str, str, np.ndarray | None, int]:
+        """(status, message, x or None, iterations) of Clarabel on the working problem,
+        its data updated in place (only b on the common tick)."""
+        solver, changes = self._solver, self._changes
         try:
-            if (
-                solver is not None
-                and work.grasp is self._A_of
-                and (self.objective == "min_normal" or units == self._P_of)
-            ):  # the common tick: only the wrench rows of b change
-                self._b[:6] = work.target
+            if solver is not None and not changes:  # the common tick: only b changes
                 solver.update(b=self._b)
             else:
-                solver = self._load(work, units)
+                solver = self._load()
             solution = solver.solve()
         except BaseException as exc:  # Clarabel raises a pyo3 PanicException (a BaseException)
             if isinstance(exc, (KeyboardInterrupt, SystemExit)):
                 raise
             self._solver = None  # set up afresh next tick
-            return BackendResult(np.full(work.grasp.m, np.nan), "error", f"Clarabel failed: {exc}")
-        return clarabel_result(solution, work.grasp.m)
+            self._A_of = None
+            self._prepare(self.grasp, self._scaling)
+            return "error", f"Clarabel failed: {exc}", None, 0
+        status, name = clarabel_status(solution)
+        x = None if status == "infeasible" else np.array(solution.x, dtype=float)
+        return status, f"Clarabel: {name}", x, int(solution.iterations)
 
-    def _load(self, work: Working, units: Scaling | None) -> clarabel.DefaultSolver:
-        """A new working grasp or new units: their data written into Clarabel's, or a solver
-        set up (the first tick, after a failure, or when P's sparsity changed)."""
-        data = work.grasp.derived("socp", SOCPData)
-        self._b = b = data.b.copy()
-        b[:6] = work.target
-        changes: dict = {"b": b}
-        if work.grasp is not self._A_of:
-            changes["A"] = data.A.data
-        if self._solver is None or (self.objective == "min_norm" and units != self._P_of):
-            P = self._P(work)
-            if self._solver is not None and P.nnz != self._P_nnz:
-                self._solver = None
-            changes["P"], self._P_nnz = P, P.nnz
+    def _load(self) -> clarabel.DefaultSolver:
+        """The pending data written into Clarabel's, or a solver set up (the first tick,
+        after a failure, or when P's sparsity changed)."""
+        work = self._work
+        data = work.derived("socp", SOCPData)
+        changes = self._changes or {}
         if self._solver is None:
+            P = changes.get("P", data.P_zero)  # always given for "min_norm" (see _prepare)
             q = data.q_normal if self.objective == "min_normal" else data.q_zero
             self._solver = clarabel.DefaultSolver(
-                changes["P"],
-                q,
-                data.A,
-                b,
-                data.cones,
-                settings(self.tol, self.max_iter, False, False),
+                P, q, data.A, self._b, data.cones, settings(self.tol, self.max_iter, False, False)
             )
         else:
             if "P" in changes:
                 changes["P"] = changes["P"].data
-            self._solver.update(**changes)
-        self._A_of, self._P_of = work.grasp, units
+            self._solver.update(b=self._b, **changes)
+        self._changes = None
         return self._solver

@@ -1,0 +1,96 @@
+"""Compiled (numba) bookkeeping around a backend call: the working wrench rows before it,
+the library's acceptance quantities after it (docs/grasp_forces.md, "The verification rule").
+
+:func:`working_wrench` is :meth:`grasp_forces.scaling.Scaling.wrench` followed by
+:meth:`grasp_forces.Grasp.unreachable` and :meth:`grasp_forces.Grasp.project_to_range`;
+:func:`verify` is :func:`grasp_forces.problem.residual_norm` and
+:meth:`grasp_forces.Grasp.cone_margin` of one x, and x back in the user's units. Each is
+one call with no allocation, so a per-tick solver calls one before and one after its
+backend. The arrays come preallocated; ``N`` is the (r, 6) orthonormal basis of
+range(G)^⊥ (r = 0 for a rank-6 G), ``units`` the unit of each coordinate of x (empty:
+solved as given).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from grasp_forces.kernels import cone_margin
+
+
+@njit(cache=True)
+def _norm(v, n):
+    """‖v[:n]‖₂ without overflow or underflow for finite entries (scaled by max |v_i|); NaN
+    when an entry is."""
+    scale = 0.0
+    for i in range(n):
+        a = abs(v[i])
+        if math.isnan(a):
+            return math.nan
+        scale = max(scale, a)
+    if scale == 0.0 or scale == math.inf:
+        return scale
+    total = 0.0
+    for i in range(n):
+        r = v[i] / scale
+        total += r * r
+    return scale * math.sqrt(total)
+
+
+@njit(cache=True)
+def working_wrench(wrench, force, length, N, work, target):
+    """The wrench in units of ``force`` N and ``length`` m, (f/F, τ/(F L)), into ``work``;
+    its part outside range(G) removed, w − Nᵀ(N w), into ``target`` (w itself when N has no
+    rows or that part is zero). Returns (‖N w‖, ‖w‖) of the working wrench."""
+    for i in range(6):
+        work[i] = wrench[i] / force
+    for i in range(3, 6):
+        work[i] /= length
+    for i in range(6):
+        target[i] = work[i]
+    squared = 0.0
+    for r in range(N.shape[0]):
+        c = 0.0
+        for i in range(6):
+            c += N[r, i] * work[i]
+        squared += c * c
+    unreachable = math.sqrt(squared)
+    if unreachable > 0.0:
+        for r in range(N.shape[0]):
+            c = 0.0
+            for i in range(6):
+                c += N[r, i] * work[i]
+            for i in range(6):
+                target[i] -= N[r, i] * c
+    return unreachable, _norm(work, 6)
+
+
+@njit(cache=True)
+def verify(x, G, wrench, models, mu, mu_t, f_max, units, out, residual):
+    """(‖G x − w‖, the smallest cone margin, x·x) of x, and x in the user's units (x · units,
+    or x when ``units`` is empty) into ``out``; ``residual`` (6,) is scratch. The margin is
+    NaN when x·x is NaN and +inf when x·x overflows (left to the caller's exact path)."""
+    m = x.shape[0]
+    for r in range(6):
+        s = -wrench[r]
+        for j in range(m):
+            s += G[r, j] * x[j]
+        residual[r] = s
+    squared = 0.0
+    for j in range(m):
+        squared += x[j] * x[j]
+    if units.shape[0] == 0:
+        for j in range(m):
+            out[j] = x[j]
+    else:
+        for j in range(m):
+            out[j] = x[j] * units[j]
+    if math.isnan(squared):
+        margin = math.nan
+    elif squared == math.inf:
+        margin = math.inf
+    else:
+        margin = cone_margin(x, models, mu, mu_t, f_max)
+    return _norm(residual, 6), margin, squared
