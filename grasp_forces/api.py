@@ -9,14 +9,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from grasp_forces.check_kernels import verify
+from grasp_forces.check_kernels import verify, working_wrench
 from grasp_forces.grasp import Grasp
 from grasp_forces.problem import (
+    CHECK_TOL,
     BackendResult,
     ForceProblem,
     Solution,
     accept,
-    acceptance_tol,
 )
 from grasp_forces.registry import MethodInfo, get_method
 from grasp_forces.scaling import Scaling, problem_scaling
@@ -141,15 +141,18 @@ def working_problem(
     """(grasp, wrench) in the units a ``nondimensional`` method solves ``objective`` in."""
     scaling = problem_scaling(grasp, wrench, objective) if nondimensional else None
     if scaling is None:
-        work, work_wrench, units, force = grasp, wrench, None, 1.0
+        work, units, force, length = grasp, None, 1.0, 1.0
     else:
-        work, work_wrench = scaling.grasp(grasp), scaling.wrench(wrench)
-        units, force = scaling.units(grasp), scaling.force
-    unreachable = work.unreachable(work_wrench)
-    target = work.project_to_range(work_wrench) if unreachable > 0.0 else work_wrench
-    return Working(
-        scaling, work, work_wrench, units, force, acceptance_tol(work_wrench), unreachable, target
+        work, units = scaling.grasp(grasp), scaling.units(grasp)
+        force, length = scaling.force, scaling.length
+    work_wrench, target = np.empty(6), np.empty(6)
+    unreachable, size = working_wrench(
+        wrench, force, length, work.range_complement, work_wrench, target
     )
+    tol = CHECK_TOL * (1.0 + size)  # acceptance_tol(work_wrench), its norm already at hand
+    if unreachable == 0.0:
+        target = work_wrench
+    return Working(scaling, work, work_wrench, units, force, tol, unreachable, target)
 
 
 def scaled_weights(W: np.ndarray | None, objective: str, work: Working) -> np.ndarray | None:
@@ -159,7 +162,17 @@ def scaled_weights(W: np.ndarray | None, objective: str, work: Working) -> np.nd
     units = work.units
     if units is None or objective != "min_norm" or (W is None and "sf" not in work.grasp.models):
         return W
-    return units[:, None] * (np.eye(len(units)) if W is None else W) * units / work.force**2
+    if W is None:  # the same array for every solve in these units (backends may key on it)
+        return work.grasp.derived(("unit weights", work.scaling), lambda _: _weights(W, work))
+    return _weights(W, work)
+
+
+def _weights(W: np.ndarray | None, work: Working) -> np.ndarray:
+    units = work.units
+    assert units is not None
+    scaled = units[:, None] * (np.eye(len(units)) if W is None else W) * units / work.force**2
+    scaled.setflags(write=False)
+    return scaled
 
 
 def unreachable_result(work: Working, m: int) -> BackendResult:

@@ -94,3 +94,24 @@ def verify(x, G, wrench, models, mu, mu_t, f_max, units, out, residual):
     else:
         margin = cone_margin(x, models, mu, mu_t, f_max)
     return _norm(residual, 6), margin, squared
+
+
+@njit(cache=True)
+def dense_check(x, A, wrench, upper, row_scale):
+    """(‖A[:6] x − w‖, min over the rows r ≥ 6 of (upper_r − A_r x) · row_scale_r) of a
+    dense QP whose first six rows are G x = w (:class:`grasp_forces.solvers.qp.DaqpData`):
+    the equilibrium residual and the pyramid margin of x in one pass (+inf without rows)."""
+    m = x.shape[0]
+    residual = 0.0
+    margin = math.inf
+    for r in range(A.shape[0]):
+        s = 0.0
+        for j in range(m):
+            s += A[r, j] * x[j]
+        if r < 6:
+            residual = math.hypot(residual, s - wrench[r])  # no overflow for finite entries
+        else:
+            margin = min(margin, (upper[r] - s) * row_scale[r - 6])
+    if math.isnan(residual):  # x is not finite: no margin either
+        return residual, math.nan
+    return residual, margin

@@ -186,7 +186,7 @@ class SocpSolver:
         scaling = problem_scaling(grasp, wrench, self.objective)
         of_grasp, of_scaling = self._of
         if grasp is not of_grasp or scaling != of_scaling:
-            self._prepare(grasp, scaling)
+            self._prepare(grasp, wrench, scaling)
         work, w = self._work, self._w
         unreachable, size = working_wrench(
             wrench, self._force, self._length, work.range_complement, w, self._b
@@ -206,9 +206,9 @@ class SocpSolver:
             status, self._x, nit, time.perf_counter() - start, grasp, wrench, self, why
         )
 
-    def _prepare(self, grasp: Grasp, scaling: Scaling | None) -> None:
+    def _prepare(self, grasp: Grasp, wrench: np.ndarray, scaling: Scaling | None) -> None:
         """The working grasp and units of a new grasp or new units, and what Clarabel must be given."""
-        work = working_problem(grasp, self.wrench, self.objective, True)
+        work = working_problem(grasp, wrench, self.objective, True)
         self._of, self._work, self._scaling = (grasp, scaling), work.grasp, scaling
         self._units = NO_UNITS if work.units is None else work.units
         self._force = work.force
@@ -245,9 +245,7 @@ class SocpSolver:
         except BaseException as exc:  # Clarabel raises a pyo3 PanicException (a BaseException)
             if isinstance(exc, (KeyboardInterrupt, SystemExit)):
                 raise
-            self._solver = None  # set up afresh next tick
-            self._A_of = None
-            self._prepare(self.grasp, self._scaling)
+            self._solver, self._A_of, self._of = None, None, (None, None)  # afresh next tick
             return "error", f"Clarabel failed: {exc}", None, 0
         status, name = clarabel_status(solution)
         x = None if status == "infeasible" else np.array(solution.x, dtype=float)

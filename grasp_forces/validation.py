@@ -6,6 +6,9 @@ import math
 
 import numpy as np
 
+#: Arrays up to this size are summed in Python floats by :func:`finite_array`.
+SHORT = 64
+
 
 def finite_array(value, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
     """A float copy of ``value`` (of ``shape`` when given), all finite."""
@@ -16,10 +19,11 @@ def finite_array(value, name: str, shape: tuple[int, ...] | None = None) -> np.n
     if shape is not None and array.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {array.shape}")
     # NaN or inf makes Σx non-finite; a finite sum proves every entry finite (one reduction,
-    # the hot path's check, that cannot overflow for finite entries below ~1e308 / size).
-    # Only when it is not finite does the elementwise test run.
+    # the hot path's check, in Python floats for short vectors: cheaper than numpy's there).
+    # Only when it is not finite (or overflows) does the elementwise test run.
     flat = array.reshape(-1)
-    if not math.isfinite(flat.sum()) and not np.isfinite(flat).all():
+    total = sum(flat.tolist()) if flat.size <= SHORT else flat.sum()
+    if not math.isfinite(total) and not np.isfinite(flat).all():
         raise ValueError(f"{name}: contains NaN or inf")
     return array
 

@@ -24,13 +24,14 @@ which can make it slower than a cold start. The OSQP path stores its dual vector
 
 from __future__ import annotations
 
-import math
+import threading
 import warnings
 
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
+from grasp_forces.check_kernels import dense_check
 from grasp_forces.conic import upper_csc
 from grasp_forces.cvxpy_helper import solver_options as cvxpy_solver_options
 from grasp_forces.problem import BackendResult, ForceProblem, acceptance_tol, residual_norm
@@ -122,7 +123,8 @@ def _solve_osqp(problem: ForceProblem, C, d, options: dict, verbose: bool) -> Ba
 class DaqpData:
     """A grasp's pyramid QP in DAQP's dense form, built once per (facets, approximation):
     A = [G; C] (C-ordered), bounds with the G rows as equalities (sense 5) and −∞ below C,
-    P = 2I for unit weights, and the scale of each C row (:meth:`margin`)."""
+    P = 2I for unit weights, the scale of each C row (:meth:`check`), and a DAQP workspace
+    (``daqp.Model``) set up on the first solve and reused by the next ones (:meth:`solve`)."""
 
     def __init__(self, problem: ForceProblem, pyramid: Pyramid):
         C, d = pyramid.inequalities()
@@ -136,11 +138,61 @@ class DaqpData:
         # C's rows: the pyramid's (norms row_norms), then ∓ unit rows of the finite bounds.
         bounds = len(d) - len(pyramid.row_norms)
         self.row_scale = 1.0 / np.concatenate((pyramid.row_norms, np.ones(bounds)))
+        for array in (self.upper, self.lower):  # DAQP takes writable arrays only: these are copied
+            array.setflags(write=False)
+        self._lock = threading.Lock()
+        self._model = None
+        self._of: tuple = (None, None)  # the (H, options) the workspace is set up for
+        self._upper, self._lower = self.upper.copy(), self.lower.copy()
+        self._W: np.ndarray | None = None  # the weights of the last H(W), and that H
+        self._H_of_W = self.H_identity
 
-    def margin(self, x: np.ndarray) -> float:
-        """:meth:`Pyramid.margin` from the dense rows: min over C's rows of (d − C x)/‖row‖."""
-        C, d = self.A[6:], self.upper[6:]
-        return float(((d - C @ x) * self.row_scale).min()) if len(d) else math.inf
+    def H(self, weights: np.ndarray | None) -> np.ndarray:
+        """2W for DAQP (``H_identity`` for unit weights), the same array for the same W."""
+        if weights is None:
+            return self.H_identity
+        if weights is not self._W:
+            self._H_of_W = np.ascontiguousarray(2.0 * weights)
+            self._W = weights
+        return self._H_of_W
+
+    def solve(self, H: np.ndarray, wrench: np.ndarray, options: dict) -> tuple:
+        """DAQP's (x, exit flag, info) for ``wrench``: in the grasp's workspace, its bounds
+        rewritten and its active set reset from ``sense`` (a cold start: ``daqp.solve``'s
+        answer to round-off, whatever was solved before); set up afresh when H or the
+        options changed, and a one-off ``daqp.solve`` while another thread holds it."""
+        import daqp
+
+        if not self._lock.acquire(blocking=False):
+            upper, lower = self.upper.copy(), self.lower.copy()
+            upper[:6] = lower[:6] = wrench
+            x, _, exitflag, info = daqp.solve(
+                H, self.f, self.A, upper, lower, self.sense, **options
+            )
+            return x, exitflag, info
+        try:
+            upper, lower = self._upper, self._lower
+            upper[:6] = wrench
+            lower[:6] = wrench
+            model = self._model
+            of_H, of_options = self._of
+            if model is None or H is not of_H or options != of_options:
+                self._model = None
+                model = daqp.Model()
+                model.setup(H, self.f, self.A, upper, lower, self.sense.copy())
+                model.settings = options
+                self._model, self._of = model, (H, dict(options))
+            else:
+                model.update(bupper=upper, blower=lower, sense=self.sense)
+            x, _, exitflag, info = model.solve()
+        finally:
+            self._lock.release()
+        return x, exitflag, info
+
+    def check(self, x: np.ndarray, wrench: np.ndarray) -> tuple[float, float]:
+        """(‖G x − w‖, :meth:`Pyramid.margin`) from the dense rows: the margin is the min over
+        C's rows of (d − C x)/‖row‖ (one compiled call)."""
+        return dense_check(x, self.A, wrench, self.upper, self.row_scale)
 
 
 #: DAQP's exit flags that carry a solution (1: optimal, 2: soft optimal).
@@ -151,18 +203,18 @@ def _solve_daqp(
     problem: ForceProblem, data: DaqpData, options: dict
 ) -> tuple[BackendResult, float | None]:
     """DAQP called directly on the dense QP (no qpsolvers conversion): status "optimal" when
-    its exit flag says solved, else "error" with the flag; and the pyramid margin of x."""
-    import daqp
-
-    upper, lower = data.upper.copy(), data.lower.copy()
-    upper[:6] = lower[:6] = problem.wrench
-    H = data.H_identity if problem.weights is None else np.ascontiguousarray(2.0 * problem.weights)
-    x, _, exitflag, info = daqp.solve(H, data.f, data.A, upper, lower, data.sense, **options)
+    its exit flag says solved and G x = w holds (DAQP "solves" some infeasible QPs), else
+    "error"; and the pyramid margin of x."""
+    x, exitflag, info = data.solve(data.H(problem.weights), problem.wrench, options)
     nit = int(info.get("iterations", 0))
     if exitflag not in DAQP_SOLVED:
         text = f"exit flag {exitflag}" + (" (iteration limit)" if exitflag == -4 else "")
         return BackendResult(np.full(problem.grasp.m, np.nan), "error", text, nit), None
-    return BackendResult(np.asarray(x, float), "optimal", "solved", nit), data.margin(x)
+    residual, margin = data.check(x, problem.wrench)
+    if not residual <= acceptance_tol(problem.wrench):
+        text = f"returned x with ‖Gx − w‖ = {residual:.3e}"
+        return BackendResult(np.full(problem.grasp.m, np.nan), "error", text, nit), None
+    return BackendResult(x, "optimal", "solved", nit), margin
 
 
 def _usable_inaccurate(backend_status: str, x) -> bool:
@@ -242,9 +294,12 @@ def solve_qp(
             raw = _solve_qpsolvers(problem, solver, C, d, options, verbose)
     if raw.status != "optimal":
         return _not_found(problem, pyramid, solver, raw.message or "not found")
-    residual = residual_norm(grasp, problem.wrench, raw.x)
-    if not residual <= acceptance_tol(problem.wrench):  # DAQP "solves" infeasible QPs
-        return _not_found(problem, pyramid, solver, f"returned x with ‖Gx − w‖ = {residual:.3e}")
+    if solver != "daqp":  # _solve_daqp checked its own (DAQP "solves" some infeasible QPs)
+        residual = residual_norm(grasp, problem.wrench, raw.x)
+        if not residual <= acceptance_tol(problem.wrench):
+            return _not_found(
+                problem, pyramid, solver, f"returned x with ‖Gx − w‖ = {residual:.3e}"
+            )
     backend = solver if solver in ("osqp", "daqp") else f"qpsolvers/{solver}"
     raw.info |= {
         "backend": backend,
