@@ -23,7 +23,6 @@ round-off only (Clarabel keeps the equilibration of the first data it was given)
 
 from __future__ import annotations
 
-import math
 import time
 
 import clarabel
@@ -32,9 +31,7 @@ import numpy as np
 from grasp_forces.api import (
     NO_UNITS,
     Working,
-    objective_value,
     scaled_weights,
-    units_note,
     unreachable_message,
     verified,
     working_problem,
@@ -42,9 +39,10 @@ from grasp_forces.api import (
 from grasp_forces.check_kernels import working_wrench
 from grasp_forces.conic import clarabel_status, settings, upper_csc
 from grasp_forces.grasp import Grasp
-from grasp_forces.problem import CHECK_TOL, Solution, verdict
+from grasp_forces.problem import CHECK_TOL, verdict
 from grasp_forces.scaling import Scaling, problem_scaling
 from grasp_forces.solvers.socp import SOCPData
+from grasp_forces.tick_result import TickResult
 from grasp_forces.validation import (
     choice,
     finite_vector,
@@ -55,55 +53,8 @@ from grasp_forces.validation import (
 
 OBJECTIVES = ("min_normal", "min_norm")
 
-
-class SocpResult:
-    """One tick's answer; ``x`` is a view of the solver's array, valid until its next
-    :meth:`SocpSolver.solve` (copy it to keep it). ``message`` and ``fun`` are computed
-    when read."""
-
-    __slots__ = ("_solver", "_why", "grasp", "nit", "solve_time", "status", "wrench", "x")
-
-    def __init__(self, status, x, nit, solve_time, grasp, wrench, solver, why):
-        self.status, self.x, self.nit, self.solve_time = status, x, nit, solve_time
-        self.grasp, self.wrench, self._solver, self._why = grasp, wrench, solver, why
-
-    @property
-    def objective(self) -> str:
-        return self._solver.objective
-
-    @property
-    def success(self) -> bool:
-        return self.status == "optimal"
-
-    @property
-    def message(self) -> str:
-        """The acceptance test's message, and the units the tick was solved in."""
-        message, scaling = self._why
-        return message if scaling is None else message + units_note(scaling)
-
-    @property
-    def fun(self) -> float:
-        """The objective at x (the solver's weights for ``"min_norm"``); NaN without an x."""
-        solver = self._solver
-        value = objective_value(self.grasp, solver.objective, solver.weights, self.x)
-        return math.nan if value is None else value
-
-    def to_solution(self) -> Solution:
-        """The same answer as a :class:`grasp_forces.Solution` (a copy of x)."""
-        return Solution(
-            x=self.x.copy(),
-            status=self.status,
-            success=self.success,
-            message=self.message,
-            fun=self.fun,
-            nit=self.nit,
-            solve_time=self.solve_time,
-            method="socp",
-            objective_name=self.objective,
-            grasp=self.grasp,
-            wrench=self.wrench.copy(),
-            info={"backend": "clarabel"},
-        )
+#: The name of one tick's answer (:class:`grasp_forces.tick_result.TickResult`).
+SocpResult = TickResult
 
 
 class SocpSolver:
@@ -127,6 +78,8 @@ class SocpSolver:
     tol, max_iter
         Clarabel's tolerances and iteration limit (those of ``socp``).
     """
+
+    method, backend, exact_cone = "socp", "clarabel", True
 
     def __init__(
         self,
@@ -176,8 +129,8 @@ class SocpSolver:
             self.wrench = finite_vector(wrench, 6, "wrench")
             self.wrench.setflags(write=False)
 
-    def solve(self) -> SocpResult:
-        """Solve this tick (see :class:`SocpResult`)."""
+    def solve(self) -> TickResult:
+        """Solve this tick (see :class:`grasp_forces.tick_result.TickResult`)."""
         wrench = self.wrench
         if wrench is None:
             raise ValueError("wrench: give a wrench (update) before the first solve")
@@ -202,7 +155,7 @@ class SocpSolver:
         residual, margin = verified(work, w, x, self._units, self._x, self._scratch)
         status, message = verdict(status, message, True, tol, residual, margin, self._force)
         why = (message, self._scaling)
-        return SocpResult(
+        return TickResult(
             status, self._x, nit, time.perf_counter() - start, grasp, wrench, self, why
         )
 

@@ -72,7 +72,7 @@ def tolerance_options(solver: str, tol: float, max_iter: int) -> dict:
     return {}
 
 
-def _not_found(
+def not_found(
     problem: ForceProblem, pyramid: Pyramid, solver: str, backend_status: str
 ) -> BackendResult:
     """A backend that found no x: an LP over the same pyramid tells infeasibility from failure."""
@@ -293,13 +293,11 @@ def solve_qp(
         else:
             raw = _solve_qpsolvers(problem, solver, C, d, options, verbose)
     if raw.status != "optimal":
-        return _not_found(problem, pyramid, solver, raw.message or "not found")
+        return not_found(problem, pyramid, solver, raw.message or "not found")
     if solver != "daqp":  # _solve_daqp checked its own (DAQP "solves" some infeasible QPs)
         residual = residual_norm(grasp, problem.wrench, raw.x)
         if not residual <= acceptance_tol(problem.wrench):
-            return _not_found(
-                problem, pyramid, solver, f"returned x with ‖Gx − w‖ = {residual:.3e}"
-            )
+            return not_found(problem, pyramid, solver, f"returned x with ‖Gx − w‖ = {residual:.3e}")
     backend = solver if solver in ("osqp", "daqp") else f"qpsolvers/{solver}"
     raw.info |= {
         "backend": backend,

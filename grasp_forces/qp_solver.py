@@ -1,0 +1,193 @@
+"""A per-tick ``qp`` solver on DAQP for control loops, in the manner of OSQP's setup/update/solve.
+
+:class:`QpSolver` holds one DAQP workspace (``daqp.Model``) for a grasp's pyramid QP,
+min xᵀWx over N-facet friction pyramids with G x = w (the problem of ``solve(grasp,
+wrench, "qp", solver="daqp")``, :mod:`grasp_forces.solvers.qp`). Per tick one compiled
+call writes the working wrench into the equality bounds
+(:func:`grasp_forces.check_kernels.working_wrench`), DAQP re-solves from the previous
+tick's active set (a warm start: the optimal active set moves little between ticks), and
+two compiled calls check the answer: G x = w and the pyramid
+(:func:`grasp_forces.check_kernels.dense_check`), then the exact cones
+(:func:`grasp_forces.api.verified`), on the same terms as ``solve()``.
+
+>>> import numpy as np
+>>> from grasp_forces import Grasp
+>>> from grasp_forces.qp_solver import QpSolver
+>>> p = 0.05 * np.array([[1, 0, 0], [-0.5, 0.87, 0], [-0.5, -0.87, 0]])
+>>> solver = QpSolver(Grasp.from_arrays(p, -p / 0.05, mu=0.8))
+>>> solver.update([0, 0, 1, 0, 0, 0])
+>>> solver.solve().status
+'optimal'
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from grasp_forces.api import (
+    NO_UNITS,
+    scaled_weights,
+    unreachable_message,
+    verified,
+    working_problem,
+)
+from grasp_forces.check_kernels import dense_check, working_wrench
+from grasp_forces.grasp import Grasp
+from grasp_forces.problem import CHECK_TOL, ForceProblem, verdict
+from grasp_forces.pyramid import Pyramid, check_options
+from grasp_forces.scaling import Scaling, problem_scaling
+from grasp_forces.solvers.qp import DAQP_SOLVED, DaqpData, not_found, tolerance_options
+from grasp_forces.tick_result import TickResult
+from grasp_forces.validation import finite_vector, positive_int, spd_weights, tolerance
+
+
+class QpSolver:
+    """min xᵀWx over friction pyramids, tick after tick, for grasps of one structure.
+
+    Parameters
+    ----------
+    grasp : Grasp
+        The first tick's grasp; later grasps (:meth:`update`) must have the same contact
+        models and the same contacts with an f_max.
+    weights : array, optional
+        W (an m-vector or an m × m SPD matrix), fixed for the solver; identity when None.
+    facets, approximation, tol, max_iter
+        Those of ``qp`` (the pyramid, and DAQP's primal tolerance and iteration limit).
+    """
+
+    method, backend, objective = "qp", "daqp", "min_norm"
+
+    def __init__(
+        self,
+        grasp: Grasp,
+        *,
+        weights=None,
+        facets: int = 8,
+        approximation: str = "inner",
+        tol: float = 1e-7,
+        max_iter: int = 20000,
+    ):
+        if not isinstance(grasp, Grasp):
+            raise ValueError(f"grasp: expected a Grasp, got {type(grasp).__name__}")
+        self.facets = check_options(facets, approximation)
+        self.approximation = approximation
+        self.exact_cone = approximation == "inner"
+        self.weights = spd_weights(weights, grasp.m)
+        self.options = tolerance_options("daqp", tolerance(tol), positive_int(max_iter, "max_iter"))
+        self.grasp = grasp
+        self.wrench: np.ndarray | None = None
+        self._x = np.empty(grasp.m)  # x in the user's units, the result's view
+        self._w = np.empty(6)  # the working wrench
+        self._scratch = np.empty(6)
+        self._of: tuple = (None, None)  # the (grasp, units) the workspace is set up for
+        self._model = None
+        self._work: Grasp = grasp
+        self._data: DaqpData | None = None
+        self._W: np.ndarray | None = None  # the weights in the working units
+        self._units, self._force, self._length = NO_UNITS, 1.0, 1.0
+        self._scaling: Scaling | None = None
+        self._upper, self._lower = np.zeros(0), np.zeros(0)
+
+    def update(self, wrench=None, *, grasp: Grasp | None = None) -> None:
+        """The new tick's ``wrench`` (6,) and/or ``grasp``; what is not given is kept."""
+        if grasp is not None:
+            if not isinstance(grasp, Grasp):
+                raise ValueError(f"grasp: expected a Grasp, got {type(grasp).__name__}")
+            if grasp.cones.key != self.grasp.cones.key:
+                raise ValueError(
+                    "grasp: its contact models or f_max limits differ from the solver's grasp"
+                )
+            self.grasp = grasp
+        if wrench is not None:
+            self.wrench = finite_vector(wrench, 6, "wrench")
+            self.wrench.setflags(write=False)
+
+    def solve(self) -> TickResult:
+        """Solve this tick (see :class:`grasp_forces.tick_result.TickResult`)."""
+        wrench = self.wrench
+        if wrench is None:
+            raise ValueError("wrench: give a wrench (update) before the first solve")
+        start = time.perf_counter()
+        grasp = self.grasp
+        scaling = problem_scaling(grasp, wrench, "min_norm")
+        of_grasp, of_scaling = self._of
+        if grasp is not of_grasp or scaling != of_scaling:
+            self._prepare(grasp, wrench, scaling)
+        work, w, upper, lower = self._work, self._w, self._upper, self._lower
+        unreachable, size = working_wrench(
+            wrench, self._force, self._length, work.range_complement, w, upper
+        )
+        lower[:6] = upper[:6]
+        tol = CHECK_TOL * (1.0 + size)
+        nit, x = 0, None
+        if unreachable > tol:  # as solve(): decided before DAQP runs
+            status, message = "infeasible", unreachable_message(unreachable)
+        else:
+            status, message, x, nit = self._daqp(tol)
+        if x is None:
+            x = np.full(grasp.m, np.nan)
+        residual, margin = verified(work, w, x, self._units, self._x, self._scratch)
+        status, message = verdict(
+            status, message, self.exact_cone, tol, residual, margin, self._force
+        )
+        why = (message, self._scaling)
+        return TickResult(
+            status, self._x, nit, time.perf_counter() - start, grasp, wrench, self, why
+        )
+
+    def _prepare(self, grasp: Grasp, wrench: np.ndarray, scaling: Scaling | None) -> None:
+        """A new grasp or new units: the working grasp, its dense QP, and a DAQP workspace
+        set up for it (the next solve starts cold)."""
+        import daqp
+
+        work = working_problem(grasp, wrench, "min_norm", True)
+        W = scaled_weights(self.weights, "min_norm", work)
+        problem = ForceProblem(work.grasp, work.target, "min_norm", W)
+        pyramid = Pyramid.of(work.grasp, self.facets, self.approximation)
+        data = work.grasp.derived(
+            ("daqp", self.facets, self.approximation), lambda _: DaqpData(problem, pyramid)
+        )
+        self._upper, self._lower = data.upper.copy(), data.lower.copy()
+        self._model = None
+        model = daqp.Model()
+        model.setup(data.H(W).copy(), data.f, data.A, self._upper, self._lower, data.sense.copy())
+        model.settings = self.options
+        self._model, self._data, self._W = model, data, W
+        self._of, self._work, self._scaling = (grasp, scaling), work.grasp, scaling
+        self._units = NO_UNITS if work.units is None else work.units
+        self._force = work.force
+        self._length = 1.0 if scaling is None else scaling.length
+
+    def _daqp(self, tol: float) -> tuple[str, str, np.ndarray | None, int]:
+        """(status, message, x or None, iterations) of DAQP on the working problem, warm
+        from the previous tick; "optimal" only if x satisfies G x = w and its pyramid."""
+        model, data, upper = self._model, self._data, self._upper
+        assert model is not None and data is not None
+        try:
+            model.update(bupper=upper, blower=self._lower)
+            x, _, exitflag, info = model.solve()
+        except Exception as exc:  # noqa: BLE001 (a failed tick degrades: set up afresh next tick)
+            self._of = (None, None)
+            return "error", f"daqp: failed: {type(exc).__name__}: {exc}", None, 0
+        nit = int(info.get("iterations", 0))
+        residual, pyramid_margin = (
+            dense_check(x, data.A, upper, data.upper, data.row_scale)
+            if exitflag in DAQP_SOLVED
+            else (np.nan, np.nan)
+        )
+        if not residual <= tol:  # no x, or DAQP "solved" an infeasible QP: an LP tells which
+            why = (
+                f"exit flag {exitflag}"
+                if exitflag not in DAQP_SOLVED
+                else (f"returned x with ‖Gx − w‖ = {residual:.3e}")
+            )
+            problem = ForceProblem(self._work, upper[:6].copy(), "min_norm", self._W)
+            pyramid = Pyramid.of(self._work, self.facets, self.approximation)
+            found = not_found(problem, pyramid, "daqp", why)
+            return found.status, found.message, None, nit
+        if not pyramid_margin >= -tol:  # x kept, as the qp backend keeps it
+            violated = f"friction pyramid violated by {-pyramid_margin:.3e} N"
+            return "error", f"daqp: solved; rejected: {violated}", x, nit
+        return "optimal", "daqp: solved", x, nit
