@@ -4,7 +4,8 @@ Per contact model and k, on seeded random force-closure grasps (:mod:`benchmarks
 and sequences of nearby wrenches, each solve timed on its own (median of every call):
 
 * cosam: ``socp`` (min Σ f_n) through ``solve()`` and through the per-tick
-  :class:`grasp_forces.socp_solver.SocpSolver`, ``qp`` with DAQP (the pyramid min ‖x‖²),
+  :class:`grasp_forces.socp_solver.SocpSolver`, ``qp`` with DAQP (the pyramid min ‖x‖²)
+  through ``solve()`` and through the per-tick :class:`grasp_forces.qp_solver.QpSolver`,
   ``bhm-newton`` warm-started, the :class:`grasp_forces.force_solver.ForceSolver` tick
   (contacts moved every tick, so a new grasp map each time), and ``socp`` / ``bhm-newton``
   on a new ``Grasp`` every call (the ``solve()`` call, on a grasp nothing is cached for);
@@ -40,6 +41,7 @@ from grasp_forces.api import scaled_weights, working_problem
 from grasp_forces.conic import settings
 from grasp_forces.force_solver import ForceSolver
 from grasp_forces.pyramid import Pyramid
+from grasp_forces.qp_solver import QpSolver
 from grasp_forces.socp_solver import SocpSolver
 from grasp_forces.solvers.qp import DaqpData, tolerance_options
 from grasp_forces.solvers.socp import SOCPData
@@ -51,6 +53,7 @@ TIMES = (
     ("socp", "cosam socp, solve()"),
     ("socp_object", "cosam SocpSolver tick"),
     ("qp_daqp", "cosam qp, DAQP"),
+    ("qp_object", "cosam QpSolver tick"),
     ("bhm_new", "cosam bhm-newton, new grasp"),
     ("socp_new", "cosam socp, new grasp"),
     ("clarabel", "raw Clarabel, fresh solver"),
@@ -71,6 +74,7 @@ RATIOS = (
     ("socp", "clarabel", "socp solve() ÷ raw Clarabel (fresh)"),
     ("socp_object", "clarabel_update", "SocpSolver ÷ raw Clarabel (updated)"),
     ("qp_daqp", "daqp", "qp ÷ DAQP direct"),
+    ("qp_object", "daqp", "QpSolver ÷ DAQP direct"),
     ("socp", "cvxpy", "socp ÷ cvxpy Parameters"),
 )
 #: cosam's own time around a solver: (cosam, the raw call on identical data, label).
@@ -78,6 +82,7 @@ OVERHEADS = (
     ("socp", "clarabel", "socp solve() − raw Clarabel (fresh)"),
     ("socp_object", "clarabel_update", "SocpSolver − raw Clarabel (updated)"),
     ("qp_daqp", "daqp", "qp − DAQP direct"),
+    ("qp_object", "daqp", "QpSolver − DAQP direct"),
 )
 #: The peers whose optimum is checked against cosam's.
 PEERS = ("clarabel", "clarabel_update", "daqp", "cvxpy", "drake")
@@ -280,7 +285,7 @@ def _call(peer, wrench: np.ndarray) -> tuple[float, float]:
     return _timed(peer, wrench)
 
 
-def _socp_tick(solver: SocpSolver, wrench: np.ndarray) -> None:
+def _tick(solver: SocpSolver | QpSolver, wrench: np.ndarray) -> None:
     solver.update(wrench)
     solver.solve()
 
@@ -295,7 +300,7 @@ def measure(k: int, model: str, settings: Settings, drake: bool) -> dict:
     by the caller's clock (``solve()``'s argument checks included)."""
     rng = np.random.default_rng([settings.seed, k, settings.models.index(model)])
     times: dict[str, list[float]] = {key: [] for key, _ in TIMES}
-    gaps = {name: 0.0 for name in (*PEERS, "socp_object", "tick", "sdp")}
+    gaps = {name: 0.0 for name in (*PEERS, "socp_object", "qp_object", "tick", "sdp")}
     if not drake:
         gaps["drake"] = math.nan
     for _ in range(settings.grasps):
@@ -304,7 +309,7 @@ def measure(k: int, model: str, settings: Settings, drake: bool) -> dict:
         peers = _peers(grasp, drake)
         c = grasp.contacts[0]
         solver = ForceSolver(k, model, c.mu, c.torsional_mu)
-        socp_solver = SocpSolver(grasp)
+        socp_solver, qp_solver = SocpSolver(grasp), QpSolver(grasp)
         # The optimum checks, first: each peer against cosam on the first wrench.
         w0 = wrenches[0]
         socp = solve(grasp, w0, "socp", "min_normal")
@@ -314,6 +319,8 @@ def measure(k: int, model: str, settings: Settings, drake: bool) -> dict:
             gaps[name] = max(gaps[name], _gap(_call(peer, w0)[1], reference))
         socp_solver.update(w0)
         gaps["socp_object"] = max(gaps["socp_object"], _gap(socp_solver.solve().fun, socp.fun))
+        qp_solver.update(w0)
+        gaps["qp_object"] = max(gaps["qp_object"], _gap(qp_solver.solve().fun, qp.fun))
         bhm = solve(grasp, w0, "bhm-newton")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
@@ -329,8 +336,9 @@ def measure(k: int, model: str, settings: Settings, drake: bool) -> dict:
             for name, peer in peers.items():
                 times[name] += [_call(peer, w)[0] for _ in repeats]
             times["socp"] += [_timed(solve, grasp, w, "socp", "min_normal")[0] for _ in repeats]
-            times["socp_object"] += [_timed(_socp_tick, socp_solver, w)[0] for _ in repeats]
+            times["socp_object"] += [_timed(_tick, socp_solver, w)[0] for _ in repeats]
             times["qp_daqp"] += [_timed(solve, grasp, w, "qp", solver="daqp")[0] for _ in repeats]
+            times["qp_object"] += [_timed(_tick, qp_solver, w)[0] for _ in repeats]
             warm = [_timed(solve, grasp, w, "bhm-newton", warm_start=previous) for _ in repeats]
             times["bhm_warm"] += [elapsed for elapsed, _ in warm]
             previous = warm[-1][1]
@@ -393,9 +401,9 @@ def table(records: list[dict]) -> str:
     ]
     rows.append(
         [
-            "max optimum gap vs cosam (peers, SocpSolver)",
+            "max optimum gap vs cosam (peers, SocpSolver, QpSolver)",
             *[
-                f"{np.nanmax([r[f'{p}_gap'] for p in (*PEERS, 'socp_object')]):.1e}"
+                f"{np.nanmax([r[f'{p}_gap'] for p in (*PEERS, 'socp_object', 'qp_object')]):.1e}"
                 for r in records
             ],
         ]
