@@ -28,7 +28,7 @@ def objective_value(
 ) -> float | None:
     """The objectives the library evaluates itself: Σ f_n and xᵀWx (W = I when None)."""
     if objective == "min_normal":
-        return float(x[grasp.normal_indices].sum())
+        return float(grasp.normal_selector.dot(x))
     if objective == "min_norm":
         return float(x @ x if weights is None else x @ weights @ x)
     return None
@@ -143,7 +143,7 @@ def working_problem(
     if scaling is None:
         work, units, force, length = grasp, None, 1.0, 1.0
     else:
-        work, units = scaling.grasp(grasp), scaling.units(grasp)
+        work, units = grasp.derived(("working", scaling), scaling.grasp_and_units)
         force, length = scaling.force, scaling.length
     work_wrench, target = np.empty(6), np.empty(6)
     unreachable, size = working_wrench(

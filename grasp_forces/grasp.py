@@ -224,6 +224,14 @@ class Grasp:
         return any(c.f_max is not None for c in self.contacts)
 
     @cached_property
+    def normal_selector(self) -> np.ndarray:
+        """The m-vector with 1 at the normal forces f_n and 0 elsewhere: Σ f_n = selector · x
+        (read-only)."""
+        selector = np.zeros(self.m)
+        selector[self.normal_indices] = 1.0
+        return _read_only(selector)
+
+    @cached_property
     def normal_indices(self) -> np.ndarray:
         """Positions of the normal forces f_n within x (read-only)."""
         return _read_only(

@@ -37,7 +37,7 @@ def acceptance_tol(wrench: np.ndarray) -> float:
     return CHECK_TOL * (1.0 + norm(wrench))
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class ForceProblem:
     """Find x with G x = wrench, every x_i in its friction cone, minimising ``objective``.
 
@@ -59,10 +59,28 @@ class ForceProblem:
     warm_start: np.ndarray | None = None
     warm_duals: np.ndarray | None = None
 
-    def __post_init__(self) -> None:
-        for array in (self.wrench, self.weights, self.warm_start, self.warm_duals):
+    def __init__(
+        self,
+        grasp: Grasp,
+        wrench: np.ndarray,
+        objective: str,
+        weights: np.ndarray | None = None,
+        warm_start: np.ndarray | None = None,
+        warm_duals: np.ndarray | None = None,
+    ) -> None:
+        # Frozen: the fields are set in one update of the instance dict (the generated
+        # __init__ sets each through object.__setattr__, a cost on every solve).
+        for array in (wrench, weights, warm_start, warm_duals):
             if isinstance(array, np.ndarray):
                 array.setflags(write=False)
+        self.__dict__.update(
+            grasp=grasp,
+            wrench=wrench,
+            objective=objective,
+            weights=weights,
+            warm_start=warm_start,
+            warm_duals=warm_duals,
+        )
 
     @property
     def G(self) -> np.ndarray:
@@ -141,7 +159,7 @@ def verdict(
     return status, message
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Solution:
     """Result of :func:`grasp_forces.solve`, immutable, in the manner of ``scipy.optimize.OptimizeResult``.
 
@@ -189,9 +207,39 @@ class Solution:
     info: dict = field(default_factory=dict, repr=False)
     exact_cone: bool = True
 
-    def __post_init__(self) -> None:
-        for array in (self.x, self.wrench):
-            array.setflags(write=False)
+    def __init__(
+        self,
+        x: np.ndarray,
+        status: str,
+        success: bool,
+        message: str,
+        fun: float,
+        nit: int,
+        solve_time: float,
+        method: str,
+        objective_name: str,
+        grasp: Grasp,
+        wrench: np.ndarray,
+        info: dict | None = None,
+        exact_cone: bool = True,
+    ) -> None:
+        x.setflags(write=False)
+        wrench.setflags(write=False)
+        self.__dict__.update(  # frozen: one update of the instance dict (see ForceProblem)
+            x=x,
+            status=status,
+            success=success,
+            message=message,
+            fun=fun,
+            nit=nit,
+            solve_time=solve_time,
+            method=method,
+            objective_name=objective_name,
+            grasp=grasp,
+            wrench=wrench,
+            info={} if info is None else info,
+            exact_cone=exact_cone,
+        )
 
     @cached_property
     def residual(self) -> float:

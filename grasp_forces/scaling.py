@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -66,6 +67,10 @@ class Scaling:
         w[3:] /= self.length
         return w
 
+    def grasp_and_units(self, grasp: Grasp) -> tuple[Grasp, np.ndarray]:
+        """(:meth:`grasp`, :meth:`units`) of ``grasp``."""
+        return self.grasp(grasp), self.units(grasp)
+
     def units(self, grasp: Grasp) -> np.ndarray:
         """Per coordinate of x, its unit: F for forces, F L for soft-finger spin moments."""
         key = ("units", self.length, self.force)
@@ -112,4 +117,10 @@ def problem_scaling(grasp: Grasp, wrench: np.ndarray, objective: str) -> Scaling
                 force = _exponent(magnitude)
     if force == 0 and length == 0:
         return None
+    return _scaling(length, force)
+
+
+@lru_cache(maxsize=256)
+def _scaling(length: int, force: int) -> Scaling:
+    """The :class:`Scaling` of 2^length m and 2^force N, one object per pair."""
     return Scaling(math.ldexp(1.0, length), math.ldexp(1.0, force))
