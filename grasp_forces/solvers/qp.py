@@ -18,8 +18,10 @@ that reason: a primal start alone (qpsolvers' ``initvals``) leaves OSQP's duals 
 which can make it slower than a cold start. The OSQP path stores its dual vector in
 ``info["duals"]`` and a warm start from a previous ``qp``/OSQP solution passes both
 (x, y) to ``OSQP.warm_start``. The other backends are solved cold (docs/grasp_forces.md,
-"Warm start"). DAQP is called directly too, on the dense QP built once per grasp
-(qpsolvers' conversions cost more than DAQP's own solve on these small problems).
+"Warm start"). DAQP is called directly too, on the dense QP built once per grasp, in a
+DAQP workspace kept with it (qpsolvers' conversions, and DAQP's own set-up, cost more
+than the solve on these small problems); every solve resets its active set (a cold
+start), and :class:`grasp_forces.qp_solver.QpSolver` warm-starts it tick after tick.
 """
 
 from __future__ import annotations
