@@ -2,20 +2,21 @@
 
 from __future__ import annotations
 
+import math
 import time
 from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
 
+from grasp_forces.check_kernels import verify, working_wrench
 from grasp_forces.grasp import Grasp
 from grasp_forces.problem import (
+    CHECK_TOL,
     BackendResult,
     ForceProblem,
     Solution,
     accept,
-    acceptance_tol,
-    residual_norm,
 )
 from grasp_forces.registry import MethodInfo, get_method
 from grasp_forces.scaling import Scaling, problem_scaling
@@ -27,7 +28,7 @@ def objective_value(
 ) -> float | None:
     """The objectives the library evaluates itself: Σ f_n and xᵀWx (W = I when None)."""
     if objective == "min_normal":
-        return float(x[grasp.normal_indices].sum())
+        return float(grasp.normal_selector.dot(x))
     if objective == "min_norm":
         return float(x @ x if weights is None else x @ weights @ x)
     return None
@@ -140,15 +141,18 @@ def working_problem(
     """(grasp, wrench) in the units a ``nondimensional`` method solves ``objective`` in."""
     scaling = problem_scaling(grasp, wrench, objective) if nondimensional else None
     if scaling is None:
-        work, work_wrench, units, force = grasp, wrench, None, 1.0
+        work, units, force, length = grasp, None, 1.0, 1.0
     else:
-        work, work_wrench = scaling.grasp(grasp), scaling.wrench(wrench)
-        units, force = scaling.units(grasp), scaling.force
-    unreachable = work.unreachable(work_wrench)
-    target = work.project_to_range(work_wrench) if unreachable > 0.0 else work_wrench
-    return Working(
-        scaling, work, work_wrench, units, force, acceptance_tol(work_wrench), unreachable, target
+        work, units = grasp.derived(("working", scaling), scaling.grasp_and_units)
+        force, length = scaling.force, scaling.length
+    work_wrench, target = np.empty(6), np.empty(6)
+    unreachable, size = working_wrench(
+        wrench, force, length, work.range_complement, work_wrench, target
     )
+    tol = CHECK_TOL * (1.0 + size)  # acceptance_tol(work_wrench), its norm already at hand
+    if unreachable == 0.0:
+        target = work_wrench
+    return Working(scaling, work, work_wrench, units, force, tol, unreachable, target)
 
 
 def scaled_weights(W: np.ndarray | None, objective: str, work: Working) -> np.ndarray | None:
@@ -158,35 +162,67 @@ def scaled_weights(W: np.ndarray | None, objective: str, work: Working) -> np.nd
     units = work.units
     if units is None or objective != "min_norm" or (W is None and "sf" not in work.grasp.models):
         return W
-    return units[:, None] * (np.eye(len(units)) if W is None else W) * units / work.force**2
+    if W is None:  # the same array for every solve in these units (backends may key on it)
+        return work.grasp.derived(("unit weights", work.scaling), lambda _: _weights(W, work))
+    return _weights(W, work)
+
+
+def _weights(W: np.ndarray | None, work: Working) -> np.ndarray:
+    units = work.units
+    assert units is not None
+    scaled = units[:, None] * (np.eye(len(units)) if W is None else W) * units / work.force**2
+    scaled.setflags(write=False)
+    return scaled
 
 
 def unreachable_result(work: Working, m: int) -> BackendResult:
     """No x at all gives G x = w: "infeasible", decided before any backend runs (conic solvers
     stall on such inconsistent, rank-deficient equalities: Clarabel runs to max_iter)."""
-    return BackendResult(
-        np.full(m, np.nan),
-        "infeasible",
-        f"wrench not in the range of G: ‖(I − GG⁺)w‖ = {work.unreachable:.3e}",
-    )
+    return BackendResult(np.full(m, np.nan), "infeasible", unreachable_message(work.unreachable))
+
+
+def unreachable_message(unreachable: float) -> str:
+    """Why a wrench ``unreachable`` outside range(G) is "infeasible"."""
+    return f"wrench not in the range of G: ‖(I − GG⁺)w‖ = {unreachable:.3e}"
+
+
+#: ``units`` of a problem solved as given (:func:`grasp_forces.check_kernels.verify`).
+NO_UNITS = np.empty(0)
+NO_UNITS.setflags(write=False)
+
+
+def verified(
+    grasp: Grasp,
+    wrench: np.ndarray,
+    x: np.ndarray,
+    units: np.ndarray,
+    out: np.ndarray,
+    scratch: np.ndarray,
+) -> tuple[float, float]:
+    """(‖G x − w‖, :meth:`Grasp.cone_margin`) of x in the working units, one compiled call
+    that also writes x in the user's units (x · ``units``) into ``out``; ``scratch`` (6,)."""
+    residual, margin, squared = verify(x, grasp.G, wrench, *grasp.cone_arrays, units, out, scratch)
+    if squared == math.inf:  # x·x overflows: the exact (per-contact) margin
+        margin = grasp.cone_margin(x)
+    return residual, margin
 
 
 def checked(result: BackendResult, work: Working) -> tuple[np.ndarray, str, str]:
     """(x in the user's units, status, message) of a backend's result after the library's
     acceptance test (:func:`grasp_forces.problem.accept`), run in the working units."""
     x = result.x
-    status, message = accept(
-        result,
-        work.tol,
-        residual_norm(work.grasp, work.wrench, x),
-        work.grasp.cone_margin(x),
-        work.force,
-    )
-    scaling, units = work.scaling, work.units
-    if scaling is not None and units is not None:
-        x = x * units
-        message += _units_note(scaling.force, scaling.length)
-    return x, status, message
+    units = NO_UNITS if work.units is None else work.units
+    user_x = np.empty(len(x))
+    residual, margin = verified(work.grasp, work.wrench, x, units, user_x, np.empty(6))
+    status, message = accept(result, work.tol, residual, margin, work.force)
+    if work.scaling is not None and work.units is not None:
+        message += units_note(work.scaling)
+    return user_x, status, message
+
+
+def units_note(scaling: Scaling) -> str:
+    """What a message says of the units a problem was solved in."""
+    return _units_note(scaling.force, scaling.length)
 
 
 @lru_cache(maxsize=64)

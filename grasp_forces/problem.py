@@ -37,7 +37,7 @@ def acceptance_tol(wrench: np.ndarray) -> float:
     return CHECK_TOL * (1.0 + norm(wrench))
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class ForceProblem:
     """Find x with G x = wrench, every x_i in its friction cone, minimising ``objective``.
 
@@ -59,10 +59,28 @@ class ForceProblem:
     warm_start: np.ndarray | None = None
     warm_duals: np.ndarray | None = None
 
-    def __post_init__(self) -> None:
-        for array in (self.wrench, self.weights, self.warm_start, self.warm_duals):
+    def __init__(
+        self,
+        grasp: Grasp,
+        wrench: np.ndarray,
+        objective: str,
+        weights: np.ndarray | None = None,
+        warm_start: np.ndarray | None = None,
+        warm_duals: np.ndarray | None = None,
+    ) -> None:
+        # Frozen: the fields are set in one update of the instance dict (the generated
+        # __init__ sets each through object.__setattr__, a cost on every solve).
+        for array in (wrench, weights, warm_start, warm_duals):
             if isinstance(array, np.ndarray):
                 array.setflags(write=False)
+        self.__dict__.update(
+            grasp=grasp,
+            wrench=wrench,
+            objective=objective,
+            weights=weights,
+            warm_start=warm_start,
+            warm_duals=warm_duals,
+        )
 
     @property
     def G(self) -> np.ndarray:
@@ -110,7 +128,21 @@ def accept(
     ``residual`` (‖Gx − w‖), ``margin`` (:meth:`Grasp.cone_margin`) and ``tol``
     (:func:`acceptance_tol`) are in the units the backend solved in, ``force`` N per force
     unit (1 unless nondimensionalised): violations are reported in N."""
-    status, message = result.status, str(result.message)
+    return verdict(
+        result.status, str(result.message), result.exact_cone, tol, residual, margin, force
+    )
+
+
+def verdict(
+    status: str,
+    message: str,
+    exact_cone: bool,
+    tol: float,
+    residual: float,
+    margin: float,
+    force: float,
+) -> tuple[str, str]:
+    """:func:`accept` on a backend's (status, message, exact_cone) given as values."""
     if status not in STATUSES:
         return "error", f"backend returned unknown status {status!r}: {message}"
     if status != "optimal":
@@ -118,7 +150,7 @@ def accept(
     if not residual <= tol:  # NaN fails too
         return "error", f"{message}; rejected: residual ‖Gx − w‖ = {residual:.3e} > {tol:.1e}"
     if not margin >= -tol:
-        if not result.exact_cone:  # an outer relaxation's optimum outside the exact cones
+        if not exact_cone:  # an outer relaxation's optimum outside the exact cones
             return "error", (
                 f"outer approximation: x leaves the exact friction cones by {-margin * force:.3e} N "
                 f"(its objective is a lower bound on the exact optimum); {message}"
@@ -127,7 +159,7 @@ def accept(
     return status, message
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Solution:
     """Result of :func:`grasp_forces.solve`, immutable, in the manner of ``scipy.optimize.OptimizeResult``.
 
@@ -175,9 +207,39 @@ class Solution:
     info: dict = field(default_factory=dict, repr=False)
     exact_cone: bool = True
 
-    def __post_init__(self) -> None:
-        for array in (self.x, self.wrench):
-            array.setflags(write=False)
+    def __init__(
+        self,
+        x: np.ndarray,
+        status: str,
+        success: bool,
+        message: str,
+        fun: float,
+        nit: int,
+        solve_time: float,
+        method: str,
+        objective_name: str,
+        grasp: Grasp,
+        wrench: np.ndarray,
+        info: dict | None = None,
+        exact_cone: bool = True,
+    ) -> None:
+        x.setflags(write=False)
+        wrench.setflags(write=False)
+        self.__dict__.update(  # frozen: one update of the instance dict (see ForceProblem)
+            x=x,
+            status=status,
+            success=success,
+            message=message,
+            fun=fun,
+            nit=nit,
+            solve_time=solve_time,
+            method=method,
+            objective_name=objective_name,
+            grasp=grasp,
+            wrench=wrench,
+            info={} if info is None else info,
+            exact_cone=exact_cone,
+        )
 
     @cached_property
     def residual(self) -> float:
