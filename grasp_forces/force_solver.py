@@ -233,8 +233,10 @@ class ForceSolver:
         if status == K.BAD_NORMAL:
             self._ready = False
             raise ValueError(f"normals[{nit}]: must be a non-zero vector")
-        if status == K.ERROR and math.isnan(fun) and mode != _MAP:
-            return self._fallback(start)  # G not certified full rank: the general path
+        if status == K.ERROR and mode != _MAP:
+            # G not certified full rank, or a Newton step that failed on it: the general
+            # path decides (its range test and certificates), never a bare "error".
+            return self._fallback(start)
         code = _STATUS.get(status, "error")
         message = "compiled bhm-newton tick"
         tol = CHECK_TOL * (1.0 + math.sqrt(self.wrench.dot(self.wrench)))
@@ -274,8 +276,8 @@ class ForceSolver:
         )
 
     def _fallback(self, start: float) -> TickResult:
-        """A tick whose grasp map is not certified full rank: ``solve(...)`` on the Grasp (in the
-        given frames, else the default ones)."""
+        """A tick the kernel left undecided (G not certified full rank, or a failed Newton
+        step): ``solve(...)`` on the Grasp (in the given frames, else the default ones)."""
         if self._mode == _NORMALS:
             for i in range(self.k):
                 n0, n1, n2 = self.normals[i]
