@@ -19,13 +19,14 @@ or SCS (``solver="SCS"``), no modelling layer in between (docs/bhm.md, "The SDP"
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
 from grasp_forces.bhm.objective import Weights
-from grasp_forces.bhm.start import NO_INTERIOR
+from grasp_forces.bhm.start import NO_INTERIOR, force_unit
 from grasp_forces.bhm.structure import block_basis, structure
 from grasp_forces.conic import meets_tolerances, solve_conic
 from grasp_forces.grasp import Grasp
@@ -184,38 +185,59 @@ def _p_blocks(grasp: Grasp) -> list[tuple[np.ndarray, dict[int, np.ndarray]]]:
     return blocks + slacks
 
 
-def _phi_program(grasp: Grasp, wrench: np.ndarray, weights: Weights) -> tuple[LMIProgram, float]:
-    """(program, constant of Φ): Φ (eq. 17) with one Schur-complement LMI per block of P.
+def phi_units(wrench: np.ndarray) -> tuple[float, ...]:
+    """The units (N) Φ's SDP is posed in, in turn until Clarabel's answer is accepted: for a
+    load's unit F > 1 N (:func:`grasp_forces.bhm.start.force_unit`) the powers of two nearest
+    F^½ and F^¾ N, else newtons.
 
-    Variables z = (x, svec Y_b per block); block b: [[P_b(x), R_b], [R_b, Y_b]] ⪰ 0 with
-    R_b = W_i,b^{1/2}, cost tr(W_p,b P_b(x)) + tr Y_b. The constant is tr(W_p C) of the
-    f_max blocks (p_s f_max, 0 under the default weights).
+    At Φ's optimum P's eigenvalues run from O(1) N (where tr(W_p P) and tr(W_i P⁻¹) balance)
+    to O(F) N: in units of √F N they lie within a factor √F of 1 either way. Below 1 N the
+    squeeze of O(1) N dominates and newtons are the scale. Posed in newtons, Clarabel stopped
+    at 1e9 N with a false infeasibility certificate after one iteration, and from 1e8 N its
+    dual objective no longer bounded Φ (docs/bhm.md, "The SDP").
+    """
+    exponent = math.frexp(force_unit(wrench))[1] - 1
+    if exponent <= 0:
+        return (1.0,)
+    return tuple(math.ldexp(1.0, (exponent * k) // 4) for k in (2, 3))
+
+
+def _phi_program(
+    grasp: Grasp, wrench: np.ndarray, weights: Weights, unit: float
+) -> tuple[LMIProgram, float]:
+    """(program, constant): Φ/u (eq. 17) in units of u = ``unit`` N, one Schur-complement LMI
+    per block of P.
+
+    Variables z = (x/u, svec(Y_b/u) per block); block b: [[P_b(x), R_b], [R_b, Y_b]]/u ⪰ 0
+    with R_b = W_i,b^{1/2}, cost (tr(W_p,b P_b(x)) + tr Y_b)/u: the same minimiser as Φ
+    (P is linear in x, so P_b(x)/u = C_b/u + Σ_j (x_j/u) A_j). The constant is tr(W_p C)/u
+    of the f_max blocks (p_s f_max/u, 0 under the default weights).
     """
     blocks = _p_blocks(grasp)
     sizes = [C.shape[0] for C, _ in blocks]
     n = grasp.m + sum(s * (s + 1) // 2 for s in sizes)
     q = np.zeros(n)
     G, w = _independent_rows(grasp, wrench)
-    program = LMIProgram(n, q, np.hstack((G, np.zeros((len(w), n - grasp.m)))), w)
+    program = LMIProgram(n, q, np.hstack((G, np.zeros((len(w), n - grasp.m)))), w / unit)
     constant, offset = 0.0, grasp.m
     for (C, terms), Wp, Wi, size in zip(blocks, weights.p_blocks, weights.i_blocks, sizes):
         values, vectors = np.linalg.eigh(Wi)
-        R = (vectors * np.sqrt(values)) @ vectors.T
+        R = (vectors * np.sqrt(values)) @ vectors.T / unit
         full = np.zeros((2 * size, 2 * size))
-        full[:size, :size], full[:size, size:], full[size:, :size] = C, R, R
+        full[:size, :size], full[:size, size:], full[size:, :size] = C / unit, R, R
         lifted = {}
         for var, A in terms.items():
             lifted[var] = np.zeros_like(full)
             lifted[var][:size, :size] = A
             q[var] += float((Wp * A).sum())
         for i, j in zip(*svec_indices(size, "upper")):  # Y_b's entries: unit symmetric matrices
-            unit = np.zeros_like(full)
-            unit[size + i, size + j] = unit[size + j, size + i] = 1.0
-            lifted[offset] = unit
+            entry = np.zeros_like(full)
+            entry[size + i, size + j] = entry[size + j, size + i] = 1.0
+            lifted[offset] = entry
             q[offset] = 1.0 if i == j else 0.0
             offset += 1
         program.add(full, lifted)
-        constant += float((Wp * C).sum())
+        constant += float((Wp * C).sum()) / unit
     return program, constant
 
 
@@ -259,35 +281,64 @@ def solve_sdp(
     grasp = problem.grasp
     if problem.objective == "min_normal" and (W_p is not None or W_i is not None):
         raise OptionError("W_p: the weights W_p, W_i belong to the 'bhm' objective only")
-    if problem.objective == "bhm":
-        weights = Weights(structure(grasp.contacts), W_p, W_i)
-        program, constant = _phi_program(grasp, problem.wrench, weights)
-    else:
-        program, constant = _min_normal_program(grasp, problem.wrench), 0.0
-    z, status, message, iterations, (primal, dual) = _run(program, solver, tol, max_iter, verbose)
-    x = np.array(z[: grasp.m])
     info = {"backend": solver.lower()}
-    if problem.objective != "bhm":
+    if problem.objective == "min_normal":
+        program = _min_normal_program(grasp, problem.wrench)
+        z, status, message, iterations, _ = _run(program, solver, tol, max_iter, verbose)
         if status != "optimal":
             return BackendResult(np.full(grasp.m, np.nan), status, message, iterations, info=info)
-        return BackendResult(x, "optimal", message, iterations, info=info)
-    singular = status == "optimal" and _min_eigenvalue(grasp, x) <= 0.0
-    fun = primal + constant if singular else None
-    if status == "optimal" and not singular:
-        fun = _phi(grasp, weights, x)
-        excess = fun - (dual + constant)
-        if not excess <= CHECK_TOL * (1.0 + abs(fun)):  # Φ of this x is not certified
-            status = "error"
-            message += (
-                f"; not accepted: Φ(x) = {fun:.10g} exceeds the dual bound by {excess:.3g} "
-                "(the solver's residuals hide part of Φ)"
-            )
-    if singular or status in ("error", "infeasible"):
-        reached = x if singular else None
+        return BackendResult(np.array(z[: grasp.m]), "optimal", message, iterations, info=info)
+    weights = Weights(structure(grasp.contacts), W_p, W_i)
+    iterations, messages = 0, []
+    for unit in phi_units(problem.wrench):
+        x, status, message, nit, fun = _solve_phi(
+            problem, weights, unit, solver, tol, max_iter, verbose
+        )
+        iterations += nit
+        messages.append(message if unit == 1.0 else f"{message} (posed in units of {unit:g} N)")
+        if status in ("optimal", "singular"):
+            break
+    message = "; then ".join(messages)
+    if status in ("singular", "error", "infeasible"):
+        reached = x if status == "singular" else None
         return _thin_interior(problem, solver, tol, message, iterations, info, reached, fun)
     if status != "optimal":
         return BackendResult(np.full(grasp.m, np.nan), status, message, iterations, info=info)
     return BackendResult(x, "optimal", message, iterations, fun=fun, info=info)
+
+
+def _solve_phi(
+    problem: ForceProblem,
+    weights: Weights,
+    unit: float,
+    solver: str,
+    tol: float,
+    max_iter: int,
+    verbose: bool,
+) -> tuple[np.ndarray, str, str, int, float | None]:
+    """(x, status, message, iterations, Φ) of Φ's SDP posed in units of ``unit`` N.
+
+    "optimal" only where P(x) ≻ 0 and Φ(x) itself lies within CHECK_TOL (1 + |Φ|) of the dual
+    bound; "singular" where the solver's x has a singular P (Φ then the solver's estimate).
+    """
+    grasp = problem.grasp
+    program, constant = _phi_program(grasp, problem.wrench, weights, unit)
+    z, status, message, iterations, costs = _run(program, solver, tol, max_iter, verbose)
+    x = unit * np.array(z[: grasp.m])
+    primal, dual, constant = (unit * value for value in (*costs, constant))
+    if status != "optimal":
+        return x, status, message, iterations, None
+    if _min_eigenvalue(grasp, x) <= 0.0:
+        return x, "singular", message, iterations, primal + constant
+    fun = _phi(grasp, weights, x)
+    excess = fun - (dual + constant)
+    if not excess <= CHECK_TOL * (1.0 + abs(fun)):  # Φ of this x is not certified
+        message += (
+            f"; not accepted: Φ(x) = {fun:.10g} exceeds the dual bound by {excess:.3g} "
+            "(the solver's residuals hide part of Φ)"
+        )
+        return x, "error", message, iterations, None
+    return x, "optimal", message, iterations, fun
 
 
 def _phi(grasp: Grasp, weights: Weights, x: np.ndarray) -> float:

@@ -1,0 +1,44 @@
+"""``"sdp"`` on Φ at every load 1e-6…1e9 N: socp's verdict and Newton's optimum.
+
+References: the SOCP's verdict, and Φ of Newton's optimum (the Python loop to tol 1e-14),
+on random four-contact grasps where Φ's SDP posed in newtons was refused at 1e9 N
+(docs/bhm.md, "The SDP").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmarks.grasps import random_grasp
+from grasp_forces import solve
+
+#: Wrench scales (N), with 3e8 N where the SDP in newtons ended with a numerical error.
+SCALES = (1e-6, 1e-3, 1.0, 1e3, 1e6, 1e7, 1e8, 3e8, 1e9)
+
+
+def random_cases(seed: int, count: int) -> list:
+    """(grasp, wrench at 1 N) pairs: four contacts, PCWF and SF in turn, each load a unit-scale
+    force with a moment of 5 % of it (N·m)."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    for j in range(count):
+        grasp = random_grasp(rng, 4, "pcwf" if j % 2 == 0 else "sf")
+        cases.append((grasp, np.concatenate((rng.normal(size=3), 0.05 * rng.normal(size=3)))))
+    return cases
+
+
+CASES = random_cases(2026, 4)
+
+
+@pytest.mark.parametrize("index", range(len(CASES)))
+def test_phi_sdp_at_every_wrench_scale(index):
+    grasp, load = CASES[index]
+    for s in SCALES:
+        wrench = s * load
+        verdict = solve(grasp, wrench, "socp").status
+        newton = solve(grasp, wrench, "bhm-newton", tol=1e-14, history=True)
+        assert verdict == newton.status == "optimal", (s, newton.message)
+        sol = solve(grasp, wrench, "sdp")
+        assert sol.status == verdict, (s, sol.message)
+        assert sol.fun == pytest.approx(newton.fun, rel=1e-6), (s, sol.message)
