@@ -1,8 +1,8 @@
 """``"sdp"`` on Φ at every load 1e-6…1e9 N: socp's verdict and Newton's optimum.
 
 References: the SOCP's verdict, and Φ of Newton's optimum (the Python loop to tol 1e-14),
-on random four-contact grasps where Φ's SDP posed in newtons was refused at 1e9 N
-(docs/bhm.md, "The SDP").
+on random four-contact grasps where Φ's SDP posed in newtons was refused at 1e9 N, and on
+random grasps of two to six contacts where it was refused from 1e7 N (docs/bhm.md, "The SDP").
 """
 
 from __future__ import annotations
@@ -17,13 +17,16 @@ from grasp_forces import solve
 SCALES = (1e-6, 1e-3, 1.0, 1e3, 1e6, 1e7, 1e8, 3e8, 1e9)
 
 
-def random_cases(seed: int, count: int) -> list:
-    """(grasp, wrench at 1 N) pairs: four contacts, PCWF and SF in turn, each load a unit-scale
-    force with a moment of 5 % of it (N·m)."""
+def random_cases(seed: int, count: int, most: int | None = None) -> list:
+    """(grasp, wrench at 1 N) pairs: PCWF and SF in turn, four contacts or (``most``) a number
+    drawn up to ``most`` from the fewest that can be force closure (3 PCWF, 2 SF), each load a
+    unit-scale force with a moment of 5 % of it (N·m)."""
     rng = np.random.default_rng(seed)
     cases = []
     for j in range(count):
-        grasp = random_grasp(rng, 4, "pcwf" if j % 2 == 0 else "sf")
+        model = "pcwf" if j % 2 == 0 else "sf"
+        k = 4 if most is None else int(rng.integers(3 if model == "pcwf" else 2, most + 1))
+        grasp = random_grasp(rng, k, model)
         cases.append((grasp, np.concatenate((rng.normal(size=3), 0.05 * rng.normal(size=3)))))
     return cases
 
@@ -31,9 +34,8 @@ def random_cases(seed: int, count: int) -> list:
 CASES = random_cases(2026, 4)
 
 
-@pytest.mark.parametrize("index", range(len(CASES)))
-def test_phi_sdp_at_every_wrench_scale(index):
-    grasp, load = CASES[index]
+def check_sweep(grasp, load):
+    """socp's verdict and Newton's Φ to 1e-6 at every scale of :data:`SCALES`."""
     for s in SCALES:
         wrench = s * load
         verdict = solve(grasp, wrench, "socp").status
@@ -42,3 +44,13 @@ def test_phi_sdp_at_every_wrench_scale(index):
         sol = solve(grasp, wrench, "sdp")
         assert sol.status == verdict, (s, sol.message)
         assert sol.fun == pytest.approx(newton.fun, rel=1e-6), (s, sol.message)
+
+
+@pytest.mark.parametrize("index", range(len(CASES)))
+def test_phi_sdp_at_every_wrench_scale(index):
+    check_sweep(*CASES[index])
+
+
+def test_phi_sdp_on_random_grasps_at_every_wrench_scale():
+    for grasp, load in random_cases(21, 30, 6):
+        check_sweep(grasp, load)
