@@ -187,8 +187,8 @@ def _p_blocks(grasp: Grasp) -> list[tuple[np.ndarray, dict[int, np.ndarray]]]:
 
 def phi_units(wrench: np.ndarray) -> tuple[float, ...]:
     """The units (N) Φ's SDP is posed in, in turn until Clarabel's answer is accepted: for a
-    load's unit F > 1 N (:func:`grasp_forces.bhm.start.force_unit`) the powers of two nearest
-    F^½ and F^¾ N, else newtons.
+    load's unit F = 2ⁿ > 1 N (:func:`grasp_forces.bhm.start.force_unit`) 2^⌊n/2⌋ ≈ √F and
+    2^⌊3n/4⌋ ≈ F^¾ N, else newtons.
 
     At Φ's optimum P's eigenvalues run from O(1) N (where tr(W_p P) and tr(W_i P⁻¹) balance)
     to O(F) N: in units of √F N they lie within a factor √F of 1 either way. Below 1 N the
