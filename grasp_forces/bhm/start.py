@@ -92,13 +92,14 @@ def _unit_problem(problem: ForceProblem, data: GraspData, w_r: np.ndarray, size:
 
 def margin_start(
     problem: ForceProblem, data: GraspData, w_r: np.ndarray
-) -> tuple[np.ndarray | None, float]:
-    """(x, t): max t s.t. G x = w with every block of P(x) ⪰ t I (t ≤ :func:`load_scale`), an SOCP
+) -> tuple[np.ndarray | None, float, str]:
+    """(x, t, the solver's message): max t s.t. G x = w with every block of P(x) ⪰ t I (t ≤ :func:`load_scale`), an SOCP
     posed in units of :func:`force_unit`.
 
     λ_min(P_i) = μ f_n − ‖(f_t, μ m_n/μ_t)‖ (f_n for FP), so the grasp's cone rows shifted
     by t (:func:`grasp_forces.conic.cone_rows` with ``shift``: the SOC rows
     (μ f_n − t, f_t, μ m_n/μ_t), f_n − t ≥ 0 and f_max − f_n − t ≥ 0) say P(x) ⪰ t I.
+    x is None (t NaN) when the SOCP did not solve: no certificate either way.
     """
     m = problem.grasp.m
     size = m + 1
@@ -112,8 +113,8 @@ def margin_start(
     q[-1] = -1.0
     result = solve_conic(None, q, A, b, cone_list)
     if result.status != "optimal":
-        return None, -math.inf
-    return unit * result.x[:m], unit * float(result.x[-1])
+        return None, math.nan, result.message
+    return unit * result.x[:m], unit * float(result.x[-1]), result.message
 
 
 def balanced_start(
@@ -155,7 +156,8 @@ def feasible_start(
     ``how`` is ``"warm"``, ``"squeeze"``, ``"balanced"`` or ``"max-margin"``; the reason
     starts with :data:`NO_INTERIOR` when the largest margin t* is below −threshold (a
     certificate that no x is strictly inside, threshold = 1e-9 :func:`load_scale` the accuracy of
-    the SOCP), with :data:`THIN_INTERIOR` when |t*| is within it. ``warm=False`` skips the
+    the SOCP), with :data:`THIN_INTERIOR` when |t*| is within it; any other reason (the SOCP
+    failed) certifies nothing and gives "error" (:func:`no_start_status`). ``warm=False`` skips the
     warm start, ``squeeze=False`` the squeeze.
     """
     struct = data.struct
@@ -166,9 +168,11 @@ def feasible_start(
     squeezed = squeeze_start(data, obj, w_r) if squeeze else None
     if squeezed is not None:
         return squeezed, "squeeze"
-    x, margin = margin_start(problem, data, w_r)
+    x, margin, message = margin_start(problem, data, w_r)
+    if x is None:  # no certificate: never "infeasible"
+        return None, f"the largest-margin SOCP failed ({message}): no start, no verdict"
     threshold = 1e-9 * load_scale(problem.wrench)
-    if x is not None and margin > threshold:
+    if margin > threshold:
         for candidate, how in (
             (balanced_start(problem, data, w_r, 0.5 * min(margin, 1.0)), "balanced"),
             (x, "max-margin"),
@@ -177,7 +181,7 @@ def feasible_start(
                 interior_u = data.project(struct.u_from_x(candidate), w_r)
                 if interior(struct, interior_u, data.f_max_list) is not None:
                     return interior_u, how
-    if x is not None and margin >= -threshold:
+    if margin >= -threshold:
         return (
             None,
             f"{THIN_INTERIOR}: the largest margin inside the cones, {margin:.3g} N, is within the SOCP's accuracy of 0",

@@ -182,3 +182,48 @@ def test_large_loads_with_limits_agree_with_socp(load):
         assert sol.status == solve(grasp, wrench, "socp").status, (n, sol.message)
         solved += sol.success
     assert solved > 0
+
+
+def _reviewed_grasp():
+    """Grasp 6 of eight random four-contact grasps (PCWF, SF alternating), and its wrench."""
+    from benchmarks.grasps import random_grasp
+
+    rng = np.random.default_rng(11)
+    for j in range(7):
+        grasp = random_grasp(rng, 4, "pcwf" if j % 2 == 0 else "sf")
+        wrench = np.concatenate((rng.normal(size=3), 0.05 * rng.normal(size=3)))
+    return grasp, wrench
+
+
+@pytest.mark.parametrize("load", [1.0, 1e7])
+def test_margin_start_at_large_loads_gives_socps_verdict(load):
+    """The SOCP of the margin start posed in units of the load: both BHM methods (the compiled
+    and the Python Newton path) answer as socp and sdp do."""
+    grasp, wrench = _reviewed_grasp()
+    wrench = load * wrench
+    reference = solve(grasp, wrench, "socp").status
+    assert _sdp_phi(grasp, wrench).status == reference == "optimal"
+    for method, options in (("bhm", {}), ("bhm-newton", {}), ("bhm-newton", {"history": True})):
+        assert solve(grasp, wrench, method, **options).status == reference, (method, options)
+
+
+@pytest.mark.parametrize("method", ["bhm", "bhm-newton"])
+def test_failed_margin_socp_is_an_error_never_infeasible(monkeypatch, method):
+    """No certificate, no "infeasible": a margin SOCP that stops short (Clarabel's
+    InsufficientProgress) leaves the verdict open even where the true answer is infeasible."""
+    from grasp_forces.bhm import start
+    from grasp_forces.problem import BackendResult
+
+    rng = np.random.default_rng(3)
+    grasp = _grasp(rng, 4, "pcwf", f_max=1e-3)
+    assert solve(grasp, WRENCH, method).status == "infeasible"  # the certified answer
+
+    def stalled(*args, **kwargs):
+        return BackendResult(
+            np.full(args[1].size, np.nan), "error", "Clarabel: InsufficientProgress"
+        )
+
+    monkeypatch.setattr(start, "solve_conic", stalled)
+    sol = solve(grasp, WRENCH, method)
+    assert sol.status == "error"
+    assert "InsufficientProgress" in sol.message
