@@ -10,6 +10,7 @@ import numpy as np
 
 from grasp_forces.grasp import Grasp
 from grasp_forces.problem import (
+    CHECK_TOL,
     BackendResult,
     ForceProblem,
     Solution,
@@ -18,8 +19,8 @@ from grasp_forces.problem import (
     residual_norm,
 )
 from grasp_forces.registry import MethodInfo, get_method
-from grasp_forces.scaling import Scaling, problem_scaling
-from grasp_forces.validation import OptionError, finite_vector, spd_weights
+from grasp_forces.scaling import HOMOGENEOUS, Scaling, problem_scaling
+from grasp_forces.validation import OptionError, finite_vector, norm, spd_weights
 
 
 def objective_value(
@@ -115,10 +116,11 @@ class Working(NamedTuple):
 
     ``grasp`` and ``wrench`` in those units, ``units`` the unit of each coordinate of x
     (None: solved as given), ``force`` N per force unit, ``tol`` the acceptance tolerance
-    there, ``unreachable`` the part of the wrench outside range(G) and ``target`` the
-    wrench a backend is given: projected onto range(G) when that part is within ``tol``
-    (every backend then gets consistent equalities: a rank-deficient G x = w with a tiny
-    inconsistency stalls some solvers)."""
+    there, ``unreachable`` the part of the wrench outside range(G), ``range_tol`` its
+    tolerance (``tol`` in the load's force unit whatever the objective: Φ keeps newtons,
+    the range test must not) and ``target`` the wrench a backend is given: projected onto
+    range(G) when that part is within ``range_tol`` (every backend then gets consistent
+    equalities: a rank-deficient G x = w with a tiny inconsistency stalls some solvers)."""
 
     scaling: Scaling | None
     grasp: Grasp
@@ -127,11 +129,12 @@ class Working(NamedTuple):
     force: float
     tol: float
     unreachable: float
+    range_tol: float
     target: np.ndarray
 
     @property
     def reachable(self) -> bool:
-        return self.unreachable <= self.tol
+        return self.unreachable <= self.range_tol
 
 
 def working_problem(
@@ -145,10 +148,13 @@ def working_problem(
         work, work_wrench = scaling.grasp(grasp), scaling.wrench(wrench)
         units, force = scaling.units(grasp), scaling.force
     unreachable = work.unreachable(work_wrench)
+    tol = range_tol = acceptance_tol(work_wrench)
+    if unreachable > 0.0:
+        load = problem_scaling(grasp, wrench, HOMOGENEOUS[0])
+        ratio = (1.0 if load is None else load.force) / force  # load units per working unit
+        range_tol = CHECK_TOL * (ratio + norm(work_wrench))  # = ratio · acceptance_tol(w/ratio)
     target = work.project_to_range(work_wrench) if unreachable > 0.0 else work_wrench
-    return Working(
-        scaling, work, work_wrench, units, force, acceptance_tol(work_wrench), unreachable, target
-    )
+    return Working(scaling, work, work_wrench, units, force, tol, unreachable, range_tol, target)
 
 
 def scaled_weights(W: np.ndarray | None, objective: str, work: Working) -> np.ndarray | None:

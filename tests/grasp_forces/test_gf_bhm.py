@@ -464,3 +464,32 @@ def test_history_records_every_iteration():
 def test_bad_options_name_the_option(method, options, name):
     with pytest.raises(ValueError, match=name):
         solve(paper_grasp(), GRAVITY, method, **options)
+
+
+def _central_fp_grasp() -> Grasp:
+    """Four point contacts whose normals all pass through the centre: G has rank 3 (no torque)."""
+    directions = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]) / np.sqrt(3)
+    return Grasp.from_arrays(RHO * directions, -directions, mu=0.5, model="fp")
+
+
+@pytest.mark.parametrize(
+    ("moment", "expected"),
+    [(2.3e-3, "infeasible"), (1e-9, "optimal"), (0.0, "optimal")],
+)
+def test_range_test_is_scale_free_for_every_method(moment, expected):
+    """A rank-3 grasp and a wrench whose moment (outside range(G)) is ``moment`` × its force:
+    every method gives the same verdict at every load from 1 µN to 1 GN, the range test
+    being relative to the load (round-off-sized moments are projected away, larger ones
+    make the wrench unreachable)."""
+    from grasp_forces import available_methods
+
+    grasp = _central_fp_grasp()
+    assert grasp.rank == 3
+    unit = np.array([0.3, -0.2, 0.9, 0.0, 0.0, 0.0])
+    unit[3:] = moment * np.linalg.norm(unit[:3]) * np.array([0.6, 0.0, 0.8])
+    methods = [name for name, info in available_methods().items() if "fp" in info.models]
+    assert {"socp", "bhm", "bhm-newton", "sdp"} <= set(methods)
+    for load in (1e-6, 1e-3, 1.0, 1e3, 1e6, 1e9):
+        for method in methods:
+            sol = solve(grasp, load * unit, method)
+            assert sol.status == expected, (load, method, sol.message)
