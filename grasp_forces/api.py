@@ -260,6 +260,14 @@ def solve(
         raise ValueError(f"weights: only the 'min_norm' objective takes weights, not {objective!r}")
     user_wrench = finite_vector(wrench, 6, "wrench")
     user_wrench.setflags(write=False)
+    if method == "bhm-newton" and not options and weights is None and warm_start is None:
+        # The defaults in one compiled call, G formed there (docs/bhm.md, "Fresh grasps").
+        from grasp_forces.bhm import compiled  # loaded with the method
+
+        defaults = info.option_defaults
+        fast = compiled.fresh(grasp, user_wrench, defaults["tol"], defaults["max_iter"], start)
+        if fast is not None:
+            return fast
     user_W = W = spd_weights(weights, grasp.m)
     warm_x, warm_duals = _warm_start(warm_start, grasp.m, method)
     work = working_problem(grasp, user_wrench, objective, info.nondimensional)

@@ -250,6 +250,11 @@ class Grasp:
             [c.frame for c in self.contacts]
         )
 
+    @property
+    def stacked(self) -> tuple[np.ndarray, np.ndarray]:
+        """(positions (k, 3), frames (k, 3, 3)) of the contacts, stacked once per grasp."""
+        return self._stacked
+
     @cached_property
     def G(self) -> np.ndarray:
         """G itself, cached and read-only (backends get it as ``ForceProblem.G``); to

@@ -80,6 +80,11 @@ def test_fresh_solve_reaches_the_sdp_optimum_from_either_start(model, k):
         reference = _sdp_phi(grasp, wrench)
         if not reference.success:
             continue  # Clarabel's SDP ends inaccurate on a few soft-finger grasps
+        # The SDP's x is feasible (accepted), so its Φ bounds the optimum from above even
+        # where Clarabel stops at reduced accuracy ("AlmostSolved": Φ off by up to ~1e-7).
+        assert sol.fun <= reference.fun * (1.0 + 1e-8), squeeze
+        if "AlmostSolved" in reference.message:
+            continue
         assert sol.fun == pytest.approx(reference.fun, rel=1e-8), squeeze
         seen[squeeze] += 1
         if min(seen.values()) >= 3:
@@ -227,3 +232,48 @@ def test_failed_margin_socp_is_an_error_never_infeasible(monkeypatch, method):
     sol = solve(grasp, WRENCH, method)
     assert sol.status == "error"
     assert "InsufficientProgress" in sol.message
+
+
+@pytest.mark.parametrize("model", ["pcwf", "sf", "fp"])
+def test_fresh_grasp_path_matches_the_general_path(model):
+    """solve()'s one-call path for the defaults (G formed in the kernel) against the general
+    path (any explicit option takes it: the grasp's own G, residual and cone margin from
+    numpy): the same status, x to 1e-12, Φ; and the kernel's acceptance quantities are the
+    Python acceptance test's ‖Gx − w‖ and cone margin to 1e-12 (1 + ‖w‖)."""
+    from grasp_forces.bhm.compiled import fresh_tick
+    from grasp_forces.problem import residual_norm
+
+    rng = np.random.default_rng([7, len(model)])
+    compared = 0
+    for k in (3, 4, 6, 10) if model != "fp" else (7, 10):
+        for _ in range(6):
+            grasp = _grasp(rng, k, model, f_max=[None] * (k - 1) + [30.0])
+            wrench = WRENCH + rng.normal(size=6) * [2, 2, 2, 0.05, 0.05, 0.05]
+            fast = solve(grasp, wrench, "bhm-newton")
+            general = solve(_copy(grasp), wrench, "bhm-newton", max_iter=50)
+            assert fast.status == general.status, (fast.message, general.message)
+            if not fast.success:
+                continue
+            assert fast.message == "compiled Newton"
+            scale = np.abs(general.x).max()
+            np.testing.assert_allclose(fast.x, general.x, rtol=0, atol=1e-12 * scale)
+            assert fast.fun == pytest.approx(general.fun, rel=1e-12)
+            result, residual, margin = fresh_tick(_copy(grasp), fast.wrench, 1e-8, 50)
+            tol = 1e-12 * (1.0 + np.linalg.norm(wrench))
+            assert abs(residual - residual_norm(grasp, wrench, result.x)) <= tol
+            assert abs(margin - grasp.cone_margin(result.x)) <= tol
+            compared += 1
+    assert compared >= 3
+
+
+def _copy(grasp):
+    """The same contacts as a new grasp: nothing derived from them cached yet."""
+    return Grasp(grasp.contacts)
+
+
+def test_fresh_grasp_path_keeps_the_input_checks():
+    grasp = _grasp(np.random.default_rng(0), 4, "pcwf")
+    with pytest.raises(ValueError, match="wrench"):
+        solve(grasp, [0, 0, np.nan, 0, 0, 0], "bhm-newton")
+    with pytest.raises(ValueError, match="wrench"):
+        solve(grasp, [0, 0, 1.0], "bhm-newton")
