@@ -261,7 +261,7 @@ def solve(
     user_wrench = finite_vector(wrench, 6, "wrench")
     user_wrench.setflags(write=False)
     if method == "bhm-newton" and not options and weights is None and warm_start is None:
-        # The defaults in one compiled call, G formed there (docs/bhm.md, "Fresh grasps").
+        # The defaults as one compiled call (docs/bhm.md, "A new grasp every call").
         from grasp_forces.bhm import compiled  # loaded with the method
 
         defaults = info.option_defaults

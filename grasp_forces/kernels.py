@@ -1170,10 +1170,10 @@ def tick(
     ``warm``: start from x (infeasible-start Newton step); otherwise, or when that step leaves
     the cones, from the warm start projected onto G x = w or the squeeze start, or else
     (``barrier_start``; otherwise the kernel stops with RESTART, Φ of the warm start in place
-    of Φ, for the caller's start) from the least-Σ f_n point with a margin, reached from the
-    squeeze along an internal force inside the cones (:func:`interior_squeeze`) or from the
-    barrier method's strictly feasible point (:func:`_phase_one`), also where Newton fails
-    from the quick start (docs/bhm.md, "Feasible start"). Phase I's INFEASIBLE
+    of Φ, for the caller's start) from the squeeze along an internal force inside the cones
+    (:func:`interior_squeeze`); where there is none, or Newton fails from these, from the
+    least-Σ f_n point with a margin, reached from that squeeze or from the barrier method's
+    strictly feasible point (:func:`_phase_one`) (docs/bhm.md, "Feasible start"). Phase I's INFEASIBLE
     (t* ≤ 1e-9 :func:`load_scale` proven) and MAX_ITER come back as the status. Writes x, G, G_u, u (and
     frames). Returns (status, iterations, Φ, ‖Gx − w‖, cone margin, cold start used); status
     ERROR with NaN Φ when G is not certified full rank on a cold start (the caller falls back).
@@ -1322,15 +1322,30 @@ def tick(
         )
         if not quick and not barrier_start:
             return RESTART, nit, phi_test, math.nan, math.nan, cold
-        # Newton from the quick start; where there is none, or Newton fails from it (a start deep in
-        # a narrow valley, docs/bhm.md "Feasible start"), from the balanced start with a budget of
-        # its own, reached from a strictly feasible point: the squeeze along an internal force found
-        # by alternating projections, else phase I.
+        # Newton from the quick start, else from the squeeze along an internal force found by
+        # alternating projections (Newton converges from it in ~6–20 steps, several times
+        # cheaper than the balanced start); where neither exists, or Newton fails from it (a
+        # start deep in a narrow valley, docs/bhm.md "Feasible start"), from the balanced start
+        # with a budget of its own, reached from a strictly feasible point: that squeeze, else
+        # phase I.
+        inner = tried = False
+        if not quick:
+            quick = inner = interior_squeeze(
+                start, G_u, 6, wrench, models, mu, f_max, S, lam, res, d, trial
+            )
+            tried = True
         barrier = not quick
         budget = max_iter
         while True:
-            if barrier and not interior_squeeze(
-                start, G_u, 6, wrench, models, mu, f_max, S, lam, res, d, trial
+            if (
+                barrier
+                and not inner
+                and (
+                    tried
+                    or not interior_squeeze(
+                        start, G_u, 6, wrench, models, mu, f_max, S, lam, res, d, trial
+                    )
+                )
             ):
                 scale = load_scale(wrench)
                 found = _phase_one(

@@ -2,10 +2,10 @@
 
 The kernel that :class:`grasp_forces.force_solver.ForceSolver` runs every tick, on the
 grasp's own G: warm-started from ``problem.warm_start`` (the infeasible-start Newton
-step of :func:`grasp_forces.bhm.newton.newton`), else from the squeeze start or, where
-it does not exist, the least-Σ f_n point with a margin reached from an internal force
-found by alternating projections or from the compiled barrier method's phase I
-(docs/bhm.md, "Feasible start"), then the same Newton iterations as the Python loop
+step of :func:`grasp_forces.bhm.newton.newton`), else from the squeeze start or the
+squeeze along an internal force found by alternating projections or, where neither
+exists, the least-Σ f_n point with a margin reached from the compiled barrier method's
+phase I (docs/bhm.md, "Feasible start"), then the same Newton iterations as the Python loop
 (:func:`grasp_forces.kernels.bhm_newton`). Anything but an optimum — no strict interior
 (certified by the Python path's SOCP, which words the reason), a rank-deficient G, an
 iteration limit — is left to the Python path.

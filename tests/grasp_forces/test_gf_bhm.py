@@ -265,7 +265,10 @@ def random_cases():
 
 
 def test_random_grasps_bhm_newton_and_sdp_agree(random_cases):
-    """All 100 grasps: the flow, Newton and the SDP of the same Φ (Clarabel) agree; Newton ≤ 15 cold iterations."""
+    """All 100 grasps: the flow, Newton and the SDP of the same Φ (Clarabel) agree; Newton ≤ 30
+    cold iterations (≤ 15 from the squeeze or the balanced start, up to 25 on these grasps from
+    the squeeze along an internal force found by alternating projections, docs/bhm.md
+    "Feasible start")."""
     for grasp, wrench in random_cases:
         reference = solve(grasp, wrench, "sdp", objective="bhm")
         assert reference.success, reference
@@ -279,7 +282,7 @@ def test_random_grasps_bhm_newton_and_sdp_agree(random_cases):
                 dense_phi(grasp, sol.x, np.eye(n), np.eye(n)), rel=1e-12
             )
             if method == "bhm-newton":
-                assert sol.nit <= 15
+                assert sol.nit <= 30
 
 
 def test_warm_start_after_a_small_wrench_change_takes_at_most_three_iterations(random_cases):
