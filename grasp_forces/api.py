@@ -19,7 +19,7 @@ from grasp_forces.problem import (
     accept,
 )
 from grasp_forces.registry import MethodInfo, get_method
-from grasp_forces.scaling import Scaling, problem_scaling
+from grasp_forces.scaling import HOMOGENEOUS, Scaling, problem_scaling
 from grasp_forces.validation import OptionError, finite_vector, spd_weights
 
 
@@ -116,10 +116,11 @@ class Working(NamedTuple):
 
     ``grasp`` and ``wrench`` in those units, ``units`` the unit of each coordinate of x
     (None: solved as given), ``force`` N per force unit, ``tol`` the acceptance tolerance
-    there, ``unreachable`` the part of the wrench outside range(G) and ``target`` the
-    wrench a backend is given: projected onto range(G) when that part is within ``tol``
-    (every backend then gets consistent equalities: a rank-deficient G x = w with a tiny
-    inconsistency stalls some solvers)."""
+    there, ``unreachable`` the part of the wrench outside range(G), ``range_tol`` its
+    tolerance (``tol`` in the load's force unit whatever the objective: Φ keeps newtons,
+    the range test must not) and ``target`` the wrench a backend is given: projected onto
+    range(G) when that part is within ``range_tol`` (every backend then gets consistent
+    equalities: a rank-deficient G x = w with a tiny inconsistency stalls some solvers)."""
 
     scaling: Scaling | None
     grasp: Grasp
@@ -128,11 +129,12 @@ class Working(NamedTuple):
     force: float
     tol: float
     unreachable: float
+    range_tol: float
     target: np.ndarray
 
     @property
     def reachable(self) -> bool:
-        return self.unreachable <= self.tol
+        return self.unreachable <= self.range_tol
 
 
 def working_problem(
@@ -149,10 +151,14 @@ def working_problem(
     unreachable, size = working_wrench(
         wrench, force, length, work.range_complement, work_wrench, target
     )
-    tol = CHECK_TOL * (1.0 + size)  # acceptance_tol(work_wrench), its norm already at hand
+    tol = range_tol = CHECK_TOL * (1.0 + size)  # acceptance_tol(work_wrench), its norm at hand
     if unreachable == 0.0:
         target = work_wrench
-    return Working(scaling, work, work_wrench, units, force, tol, unreachable, target)
+    else:
+        load = problem_scaling(grasp, wrench, HOMOGENEOUS[0])
+        ratio = (1.0 if load is None else load.force) / force  # load units per working unit
+        range_tol = CHECK_TOL * (ratio + size)  # = ratio · acceptance_tol(w/ratio)
+    return Working(scaling, work, work_wrench, units, force, tol, unreachable, range_tol, target)
 
 
 def scaled_weights(W: np.ndarray | None, objective: str, work: Working) -> np.ndarray | None:
@@ -290,6 +296,14 @@ def solve(
         raise ValueError(f"weights: only the 'min_norm' objective takes weights, not {objective!r}")
     user_wrench = finite_vector(wrench, 6, "wrench")
     user_wrench.setflags(write=False)
+    if method == "bhm-newton" and not options and weights is None and warm_start is None:
+        # The defaults as one compiled call (docs/bhm.md, "A new grasp every call").
+        from grasp_forces.bhm import compiled  # loaded with the method
+
+        defaults = info.option_defaults
+        fast = compiled.fresh(grasp, user_wrench, defaults["tol"], defaults["max_iter"], start)
+        if fast is not None:
+            return fast
     user_W = W = spd_weights(weights, grasp.m)
     warm_x, warm_duals = _warm_start(warm_start, grasp.m, method)
     work = working_problem(grasp, user_wrench, objective, info.nondimensional)

@@ -265,7 +265,10 @@ def random_cases():
 
 
 def test_random_grasps_bhm_newton_and_sdp_agree(random_cases):
-    """All 100 grasps: the flow, Newton and the SDP of the same Φ (Clarabel) agree; Newton ≤ 15 cold iterations."""
+    """All 100 grasps: the flow, Newton and the SDP of the same Φ (Clarabel) agree; Newton ≤ 30
+    cold iterations (≤ 15 from the squeeze or the balanced start, up to 25 on these grasps from
+    the squeeze along an internal force found by alternating projections, docs/bhm.md
+    "Feasible start")."""
     for grasp, wrench in random_cases:
         reference = solve(grasp, wrench, "sdp", objective="bhm")
         assert reference.success, reference
@@ -279,7 +282,7 @@ def test_random_grasps_bhm_newton_and_sdp_agree(random_cases):
                 dense_phi(grasp, sol.x, np.eye(n), np.eye(n)), rel=1e-12
             )
             if method == "bhm-newton":
-                assert sol.nit <= 15
+                assert sol.nit <= 30
 
 
 def test_warm_start_after_a_small_wrench_change_takes_at_most_three_iterations(random_cases):
@@ -464,3 +467,32 @@ def test_history_records_every_iteration():
 def test_bad_options_name_the_option(method, options, name):
     with pytest.raises(ValueError, match=name):
         solve(paper_grasp(), GRAVITY, method, **options)
+
+
+def _central_fp_grasp() -> Grasp:
+    """Four point contacts whose normals all pass through the centre: G has rank 3 (no torque)."""
+    directions = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]) / np.sqrt(3)
+    return Grasp.from_arrays(RHO * directions, -directions, mu=0.5, model="fp")
+
+
+@pytest.mark.parametrize(
+    ("moment", "expected"),
+    [(2.3e-3, "infeasible"), (1e-9, "optimal"), (0.0, "optimal")],
+)
+def test_range_test_is_scale_free_for_every_method(moment, expected):
+    """A rank-3 grasp and a wrench whose moment (outside range(G)) is ``moment`` × its force:
+    every method gives the same verdict at every load from 1 µN to 1 GN, the range test
+    being relative to the load (round-off-sized moments are projected away, larger ones
+    make the wrench unreachable)."""
+    from grasp_forces import available_methods
+
+    grasp = _central_fp_grasp()
+    assert grasp.rank == 3
+    unit = np.array([0.3, -0.2, 0.9, 0.0, 0.0, 0.0])
+    unit[3:] = moment * np.linalg.norm(unit[:3]) * np.array([0.6, 0.0, 0.8])
+    methods = [name for name, info in available_methods().items() if "fp" in info.models]
+    assert {"socp", "bhm", "bhm-newton", "sdp"} <= set(methods)
+    for load in (1e-6, 1e-3, 1.0, 1e3, 1e6, 1e9):
+        for method in methods:
+            sol = solve(grasp, load * unit, method)
+            assert sol.status == expected, (load, method, sol.message)
