@@ -318,18 +318,18 @@ def solve(
     value = objective_value(grasp, objective, user_W, x)
     if value is None:
         value = float("nan") if result.fun is None else float(result.fun)
-    return Solution(
-        x=x,
-        status=status,
-        success=status == "optimal",
-        message=message,
-        fun=value,
-        nit=result.nit,
-        solve_time=time.perf_counter() - start,
-        method=method,
-        objective_name=objective,
-        grasp=grasp,
-        wrench=user_wrench,
-        info=result.info,
-        exact_cone=bool(result.exact_cone),
+    return Solution(  # positional, in field order: cheaper than keywords on every solve
+        x,
+        status,
+        status == "optimal",
+        message,
+        value,
+        result.nit,
+        time.perf_counter() - start,
+        method,
+        objective,
+        grasp,
+        user_wrench,
+        result.info,
+        bool(result.exact_cone),
     )

@@ -69,10 +69,16 @@ class ForceProblem:
         warm_duals: np.ndarray | None = None,
     ) -> None:
         # Frozen: the fields are set in one update of the instance dict (the generated
-        # __init__ sets each through object.__setattr__, a cost on every solve).
-        for array in (wrench, weights, warm_start, warm_duals):
-            if isinstance(array, np.ndarray):
-                array.setflags(write=False)
+        # __init__ sets each through object.__setattr__, a cost on every solve); the
+        # optional arrays are tested one by one (None on the common solve).
+        if isinstance(wrench, np.ndarray):
+            wrench.setflags(write=False)
+        if weights is not None and isinstance(weights, np.ndarray):
+            weights.setflags(write=False)
+        if warm_start is not None and isinstance(warm_start, np.ndarray):
+            warm_start.setflags(write=False)
+        if warm_duals is not None and isinstance(warm_duals, np.ndarray):
+            warm_duals.setflags(write=False)
         self.__dict__.update(
             grasp=grasp,
             wrench=wrench,
@@ -224,22 +230,22 @@ class Solution:
         exact_cone: bool = True,
     ) -> None:
         x.setflags(write=False)
-        wrench.setflags(write=False)
-        self.__dict__.update(  # frozen: one update of the instance dict (see ForceProblem)
-            x=x,
-            status=status,
-            success=success,
-            message=message,
-            fun=fun,
-            nit=nit,
-            solve_time=solve_time,
-            method=method,
-            objective_name=objective_name,
-            grasp=grasp,
-            wrench=wrench,
-            info={} if info is None else info,
-            exact_cone=exact_cone,
-        )
+        if wrench.flags.writeable:  # solve() hands it over read-only already
+            wrench.setflags(write=False)
+        fields = self.__dict__  # frozen: the instance dict written directly (see ForceProblem)
+        fields["x"] = x
+        fields["status"] = status
+        fields["success"] = success
+        fields["message"] = message
+        fields["fun"] = fun
+        fields["nit"] = nit
+        fields["solve_time"] = solve_time
+        fields["method"] = method
+        fields["objective_name"] = objective_name
+        fields["grasp"] = grasp
+        fields["wrench"] = wrench
+        fields["info"] = {} if info is None else info
+        fields["exact_cone"] = exact_cone
 
     @cached_property
     def residual(self) -> float:

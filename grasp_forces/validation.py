@@ -21,7 +21,7 @@ def finite_array(value, name: str, shape: tuple[int, ...] | None = None) -> np.n
     # NaN or inf makes Σx non-finite; a finite sum proves every entry finite (one reduction,
     # the hot path's check, in Python floats for short vectors: cheaper than numpy's there).
     # Only when it is not finite (or overflows) does the elementwise test run.
-    flat = array.reshape(-1)
+    flat = array if array.ndim == 1 else array.reshape(-1)
     total = sum(flat.tolist()) if flat.size <= SHORT else flat.sum()
     if not math.isfinite(total) and not np.isfinite(flat).all():
         raise ValueError(f"{name}: contains NaN or inf")

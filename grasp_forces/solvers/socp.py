@@ -58,14 +58,15 @@ class SOCPData:
 def conic_data(problem: ForceProblem):
     """(P, q, A, b, cones) of the SOCP in Clarabel's form (A x + s = b, s ∈ K).
 
-    P is None (``"min_normal"``) or the upper triangle of 2W in CSC form. A and the cones
-    are shared by every solve of the grasp: treat them as read-only.
+    P is the upper triangle of 2W in CSC form (the zero P of a linear cost for
+    ``"min_normal"``). P, A and the cones are shared by every solve of the grasp: treat
+    them as read-only.
     """
     data = problem.grasp.derived("socp", SOCPData)
     b = data.b.copy()
     b[:6] = problem.wrench
     if problem.objective == "min_normal":
-        return None, data.q_normal, data.A, b, data.cones
+        return data.P_zero, data.q_normal, data.A, b, data.cones
     P = data.P_identity if problem.weights is None else upper_csc(2.0 * problem.weights)
     return P, data.q_zero, data.A, b, data.cones
 
