@@ -30,7 +30,9 @@ def objective_value(
     if objective == "min_normal":
         return float(grasp.normal_selector.dot(x))
     if objective == "min_norm":
-        return float(x @ x if weights is None else x @ weights @ x)
+        return float(
+            x.dot(x) if weights is None else x.dot(weights.dot(x))
+        )  # dot: cheaper than @ here
     return None
 
 
@@ -81,6 +83,15 @@ def _force_unit(previous: Solution, objective: str) -> float:
 
 def _as_result(result, method: str, m: int) -> BackendResult:
     """The backend's answer, or an "error" result saying why it is not a usable BackendResult."""
+    if (  # the common case, nothing to convert: a float (m,) array, an int and a dict
+        type(result) is BackendResult
+        and type(result.x) is np.ndarray
+        and result.x.dtype == np.float64
+        and result.x.shape == (m,)
+        and type(result.nit) is int
+        and type(result.info) is dict
+    ):
+        return result
 
     def failed(why: str) -> BackendResult:
         return BackendResult(np.full(m, np.nan), "error", f"{method} backend {why}")

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import threading
 import warnings
+from functools import lru_cache
 
 import numpy as np
 import qpsolvers
@@ -72,6 +73,13 @@ def tolerance_options(solver: str, tol: float, max_iter: int) -> dict:
     if solver == "daqp":
         return {"primal_tol": tol, "iter_limit": max_iter}
     return {}
+
+
+@lru_cache(maxsize=64)
+def _options(solver: str, tol: float, max_iter: int) -> dict:
+    """:func:`tolerance_options`, one dict per (solver, tol, max_iter): shared, never modified
+    (a backend that edits its options copies them first)."""
+    return tolerance_options(solver, tol, max_iter)
 
 
 def not_found(
@@ -283,10 +291,15 @@ def solve_qp(
         raise OptionError(f"solver_options: expected a dict, got {type(solver_options).__name__}")
     grasp = problem.grasp
     pyramid = Pyramid.of(grasp, facets, approximation)
-    options = tolerance_options(solver, tol, max_iter) | (solver_options or {})
+    options = _options(solver, tol, max_iter)
+    if solver_options:
+        options = options | solver_options
     margin = None  # the pyramid margin of x, where the backend computes it
     if solver == "daqp":  # its dense data is built once per grasp, without the sparse (C, d)
-        data = grasp.derived(("daqp", facets, approximation), lambda _: DaqpData(problem, pyramid))
+        data = grasp.derived(
+            ("daqp", facets, approximation),
+            lambda _: DaqpData(problem, pyramid),
+        )
         raw, margin = _solve_daqp(problem, data, options)
     else:
         C, d = pyramid.inequalities()
