@@ -209,6 +209,30 @@ def test_backend_with_unusable_fields_is_an_error(scratch_method):
         assert sol.status == "error" and "backend" in sol.message, what
 
 
+def test_backend_fields_of_other_types_are_converted(scratch_method):
+    """x as a list and nit as a numpy integer are converted, then checked like any x: the
+    same answer as the backend they come from; info that is not a dict is an error."""
+    from grasp_forces.solvers.socp import solve_socp
+
+    @register_method("test-loose-types", models={"pcwf"}, objectives=("min_normal",))
+    def loose(problem, *, what="x"):
+        result = solve_socp(problem)
+        if what == "x":
+            result.x, result.nit = result.x.tolist(), np.int64(result.nit)
+        else:
+            result.info = [("backend", "clarabel")]
+        return result
+
+    scratch_method.append("test-loose-types")
+    grasp = pair()
+    reference = solve(grasp, W, "socp")
+    sol = solve(grasp, W, "test-loose-types")
+    assert sol.status == "optimal" and type(sol.nit) is int
+    assert np.array_equal(sol.x, reference.x)
+    sol = solve(grasp, W, "test-loose-types", what="info")
+    assert sol.status == "error" and "info of type list" in sol.message
+
+
 def test_backend_cannot_mutate_the_cached_grasp_map(scratch_method):
     """problem.G is the grasp's cached G: read-only, so an in-place write fails loudly (as an
     "error" solution) and the grasp keeps its map."""
