@@ -190,18 +190,24 @@ def without_physics(
     name: str, method: str, duration: float, states: list, folder: Path
 ) -> list[dict]:
     """Measured per-tick parts of a fresh (profiling) pipeline stepped through the recorded ``states``."""
+    from sim.loop import frozen_heap
+
     scenario = _scenario(name, method, duration, folder)
     pipeline = scenario.pipeline
     pipeline.profile = True
     dt = 1.0 / scenario.config.control_rate_hz
-    ticks = []
-    for sensed in states:
-        start = time.perf_counter()
-        command = pipeline.step(sensed, dt)
-        call = time.perf_counter() - start
-        tick = parts_of(command)
-        tick["controller"] = tick["tick"] = call
-        ticks.append(tick)
+    ticks, commands = [], []
+    # As in the loop (sim.loop.ClosedLoop.run): on the frozen heap, every command kept.
+    with frozen_heap() as keep:
+        for sensed in states:
+            start = time.perf_counter()
+            command = pipeline.step(sensed, dt)
+            call = time.perf_counter() - start
+            commands.append(command)
+            keep()
+            tick = parts_of(command)
+            tick["controller"] = tick["tick"] = call
+            ticks.append(tick)
     return ticks[WARMUP_TICKS:]
 
 

@@ -31,8 +31,10 @@ logged too, so a run that ends during acquisition still has its ticks.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import mujoco
@@ -116,6 +118,30 @@ class RunLog:
     ended_in: str = "task"
 
 
+def _nothing() -> None:
+    """``keep`` where the heap is not frozen here."""
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[Callable[[], None]]:
+    """Run a control loop with the heap built so far frozen (``gc.freeze``): the collector
+    never walks the models, solvers and imported modules inside a tick (a full collection
+    of that heap takes ≈ 0.1 s, a hundred ticks at 1 kHz).  Yields ``keep``, which freezes
+    what was made since (a tick's log record, kept to the end anyway), so no collection
+    walks more than one tick's objects.  Garbage made before is collected first; the heap
+    is unfrozen after.  Where the caller has frozen the heap, it is left as it is and
+    ``keep`` does nothing."""
+    if gc.get_freeze_count():
+        yield _nothing
+        return
+    gc.collect()
+    gc.freeze()
+    try:
+        yield gc.freeze
+    finally:
+        gc.unfreeze()
+
+
 def solved(command: ControlCommand) -> bool:
     """Whether a solver answered this tick's force problem: the Grasping Force Generator
     succeeded, and not by carrying the last forces over (``motion.forces.HELD``)."""
@@ -164,6 +190,8 @@ class ClosedLoop:
         # that tests/sim/test_sim_metrics.py checks the sliding speed against.
         self.sensed_qvel = self.data.qvel.copy()
         self._failed_streak = 0
+        #: Freezes each tick's new objects (:func:`frozen_heap`'s ``keep``, during :meth:`run`).
+        self._keep: Callable[[], None] = _nothing
 
     def _advance(self, truth: HandReading | None = None, record: TickRecord | None = None) -> None:
         """Run the physics steps of one control period.  The sensors then read the state
@@ -259,6 +287,7 @@ class ClosedLoop:
         n = len(truth.fingers)
         record = TickRecord(float(truth.time), command, truth, np.zeros(n), np.zeros(n))
         ticks.append(record)
+        self._keep()
         self._failed_streak = 0 if solved(command) else self._failed_streak + 1
         if self._failed_streak >= self.config.max_failed_ticks:
             log.aborted = True
@@ -294,6 +323,14 @@ class ClosedLoop:
         object is dropped or the force generator fails for too long (:class:`RunLog`)."""
         if not duration > 0:
             raise ValueError(f"duration must be positive, got {duration}")
+        with frozen_heap() as self._keep:
+            try:
+                return self._run(duration, on_tick)
+            finally:
+                self._keep = _nothing
+
+    def _run(self, duration: float, on_tick: Callable[[ClosedLoop], None] | None) -> RunLog:
+        """:meth:`run`'s acquisition and task, on the frozen heap."""
         data = self.data
         log = RunLog(ticks=[], control_dt=self.control_dt, timestep=float(self.model.opt.timestep))
         self._failed_streak = 0

@@ -1,5 +1,6 @@
 """Short full-loop runs of the CoSAM² pipeline against MuJoCo (a few simulated seconds)."""
 
+import itertools
 import math
 
 import numpy as np
@@ -7,6 +8,7 @@ import pytest
 
 from sim import experiment, metrics
 from sim.config import DEFAULT_METHOD, ExperimentConfig
+from sim.scenarios import make_loop
 from sim.sensing import SensorNoise
 
 pytestmark = pytest.mark.slow
@@ -168,3 +170,28 @@ def test_loop_survives_sensor_noise_and_latency():
 def test_bad_configuration_names_the_field(bad, field):
     with pytest.raises(ValueError, match=field):
         ExperimentConfig(**bad)
+
+
+def test_the_heap_is_frozen_during_a_run_and_only_then():
+    """No collection walks the setup heap inside a tick (sim.loop.frozen_heap): every tick
+    runs on a frozen heap that grows by the tick's log record; after the run it is unfrozen,
+    and a heap the caller froze stays as the caller left it."""
+    import gc
+
+    scenario = experiment.build(ExperimentConfig(duration=0.02))
+    loop = make_loop(scenario)
+    frozen: list[int] = []
+    gc.collect()
+    assert gc.get_freeze_count() == 0
+    log = loop.run(0.02, on_tick=lambda _: frozen.append(gc.get_freeze_count()))
+    assert len(frozen) == len(log.ticks) == 10 and frozen[0] > 0
+    assert all(b > a for a, b in itertools.pairwise(frozen))  # each tick's record is frozen too
+    assert gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        before = gc.get_freeze_count()
+        loop.run(0.02, on_tick=lambda _: frozen.append(gc.get_freeze_count()))
+        # Nothing frozen or unfrozen by the run (frozen objects may still be freed).
+        assert max(frozen[10:]) <= before and 0 < gc.get_freeze_count() <= before
+    finally:
+        gc.unfreeze()
