@@ -312,7 +312,7 @@ class DLSInverseKinematics:
         #: Per finger (kept rows, W^½) of its weights (:meth:`_rows`).
         self._kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         #: Per (fingers, joints) the stacked limits and rows (:meth:`_stacked`).
-        self._stacks: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
+        self._stacks: dict[tuple[tuple[int, ...], int], tuple[np.ndarray, ...]] = {}
 
     @staticmethod
     def _check_weights(weights):
@@ -395,11 +395,16 @@ class DLSInverseKinematics:
         )
         return theta_cmd, rates
 
-    def joint_steps(self, thetas, twists, jacobians, dt: float, rows=None) -> list:
-        """(θ_cmd, θ̇) of every finger i: :meth:`prioritised_joint_step` with ``rows[i]``
+    def joint_steps(self, thetas, twists, jacobians, dt: float, rows=None, fingers=None) -> list:
+        """(θ_cmd, θ̇) of every entry i: :meth:`prioritised_joint_step` with ``rows[i]``
         where given, else :meth:`joint_step` — in one compiled call
-        (:func:`motion.kernels.joint_steps`) where the fingers have as many joints and rows."""
+        (:func:`motion.kernels.joint_steps`) where the entries have as many joints and rows.
+        ``fingers``: the finger of each entry (default: entry i is finger i), so one finger
+        may take several twists at its state."""
         k = len(thetas)
+        fingers = tuple(range(k)) if fingers is None else tuple(int(i) for i in fingers)
+        if len(fingers) != k:
+            raise ValueError(f"fingers must name the finger of each of the {k} entries")
         rows = [None] * k if rows is None else list(rows)
         given = sum(C is not None for C in rows)
         T: np.ndarray | None = None
@@ -415,7 +420,7 @@ class DLSInverseKinematics:
                 self.joint_step(i, t, V, J, dt)
                 if R is None
                 else self.prioritised_joint_step(i, t, V, J, dt, R)
-                for i, (t, V, J, R) in enumerate(zip(thetas, twists, jacobians, rows))
+                for i, t, V, J, R in zip(fingers, thetas, twists, jacobians, rows)
             ]
         n = T.shape[1]
         J, V = np.array(jacobians, dtype=float), np.array(twists, dtype=float)
@@ -424,7 +429,7 @@ class DLSInverseKinematics:
                 f"jacobians must be {k} (6, {n}) arrays and twists {k} 6-vectors, "
                 f"got {J.shape} and {V.shape}"
             )
-        lower, upper, keeps, counts, scales = self._stacked(k, n)
+        lower, upper, keeps, counts, scales = self._stacked(fingers, n)
         theta_cmd, rates = np.empty((k, n)), np.empty((k, n))
         kernels.joint_steps(
             J,
@@ -444,17 +449,18 @@ class DLSInverseKinematics:
         )
         return list(zip(theta_cmd, rates))
 
-    def _stacked(self, k: int, n: int) -> tuple[np.ndarray, ...]:
-        """Limits and weighted rows of fingers 0 … k−1 (n joints each) as the rows of
-        arrays, for :func:`motion.kernels.joint_steps`; computed once."""
-        stacked = self._stacks.get((k, n))
+    def _stacked(self, fingers: tuple[int, ...], n: int) -> tuple[np.ndarray, ...]:
+        """Limits and weighted rows of ``fingers`` (n joints each) as the rows of arrays,
+        for :func:`motion.kernels.joint_steps`; computed once."""
+        stacked = self._stacks.get((fingers, n))
         if stacked is None:
-            limits = [self._limits(i, n) for i in range(k)]
-            rows = [self._rows(i) for i in range(k)]
+            k = len(fingers)
+            limits = [self._limits(i, n) for i in fingers]
+            rows = [self._rows(i) for i in fingers]
             keeps, scales = np.zeros((k, 6), np.int64), np.zeros((k, 6))
             for i, (keep, scale) in enumerate(rows):
                 keeps[i, : keep.size], scales[i, : keep.size] = keep, scale
-            stacked = self._stacks[(k, n)] = (
+            stacked = self._stacks[(fingers, n)] = (
                 np.array([lo for lo, _ in limits], dtype=float),
                 np.array([hi for _, hi in limits], dtype=float),
                 keeps,

@@ -127,9 +127,10 @@ class BatchInverseKinematics(PrioritisedInverseKinematics, Protocol):
         jacobians: Sequence[np.ndarray],
         dt: float,
         rows: Sequence[np.ndarray | None] | None = None,
+        fingers: Sequence[int] | None = None,
     ) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(θ_cmd, θ̇) of every finger i: :meth:`prioritised_joint_step` with ``rows[i]``
-        where given, else :meth:`joint_step`."""
+        """(θ_cmd, θ̇) of every entry i: :meth:`prioritised_joint_step` with ``rows[i]``
+        where given, else :meth:`joint_step`, for the finger ``fingers[i]`` (default i)."""
 
 
 def sensed_contacts(
@@ -171,6 +172,9 @@ class CoSAM2Pipeline:
     profile : when True (or later ``pipeline.profile = True``), every ``step`` times its
         modules and returns them as ``ControlCommand.timings`` (``StepTimings``); off, a
         step reads no clock and ``timings`` is None.
+    motion_rates : when True, the Inverse Kinematics also resolves the Coordinated Motion
+        Generator's twists V^d alone (no force correction), in the same call, into
+        ``FingerCommand.motion_rate`` — the rates a joint controller feeds forward.
     """
 
     def __init__(
@@ -183,6 +187,7 @@ class CoSAM2Pipeline:
         compliance: ComplianceController,
         ik: InverseKinematics,
         profile: bool = False,
+        motion_rates: bool = False,
     ):
         for name, module, proto in (
             ("object_motion", object_motion, ObjectMotion),
@@ -213,6 +218,19 @@ class CoSAM2Pipeline:
         #: ``ik`` where it is a BatchInverseKinematics, else None.
         self.batch_ik = ik if isinstance(ik, BatchInverseKinematics) else None
         self.profile = bool(profile)
+        self.motion_rates = bool(motion_rates)
+
+    def _joint_steps(self, fingers, thetas, twists, jacobians, dt: float, rows) -> list:
+        """(θ_cmd, θ̇) of every entry (finger ``fingers[i]``): in one call where the IK is a
+        BatchInverseKinematics, else one call each."""
+        if self.batch_ik is not None:
+            return self.batch_ik.joint_steps(thetas, twists, jacobians, dt, rows, fingers)
+        return [
+            self.ik.joint_step(i, theta, V, J, dt)
+            if C is None or self.prioritised_ik is None
+            else self.prioritised_ik.prioritised_joint_step(i, theta, V, J, dt, C)
+            for i, theta, V, J, C in zip(fingers, thetas, twists, jacobians, rows)
+        ]
 
     def _jacobian(self, i: int, f: FingerSensing) -> np.ndarray:
         return f.jacobian if f.jacobian is not None else self.ik.jacobian(i, f.theta)
@@ -265,22 +283,28 @@ class CoSAM2Pipeline:
         t5 = clock()
         ik_time = t2 - t1
         rows = motion.contact_rows or [None] * len(twists)
+        thetas = [f.theta for f in fingers]
         t = clock()
-        if self.batch_ik is not None:
-            steps = self.batch_ik.joint_steps(
-                [f.theta for f in fingers], twists, jacobians, dt, rows
+        k = len(twists)
+        if self.motion_rates:  # V^d alone too, in the same call
+            steps = self._joint_steps(
+                [*range(k), *range(k)],
+                thetas * 2,
+                [*twists, *motion.fingertip_twists],
+                jacobians * 2,
+                dt,
+                rows * 2,
             )
+            rates: list[np.ndarray | None] = [r for _, r in steps[k:]]
         else:
-            steps = [
-                self.ik.joint_step(i, f.theta, V, J, dt)
-                if C is None or self.prioritised_ik is None
-                else self.prioritised_ik.prioritised_joint_step(i, f.theta, V, J, dt, C)
-                for i, (f, J, V, C) in enumerate(zip(fingers, jacobians, twists, rows))
-            ]
+            steps = self._joint_steps(range(k), thetas, twists, jacobians, dt, rows)
+            rates = [None] * k
         ik_time += clock() - t
         commands = [
-            FingerCommand(theta=theta_cmd, theta_dot=theta_dot, twist=np.asarray(V))
-            for (theta_cmd, theta_dot), V in zip(steps, twists)
+            FingerCommand(
+                theta=theta_cmd, theta_dot=theta_dot, twist=np.asarray(V), motion_rate=rate
+            )
+            for (theta_cmd, theta_dot), V, rate in zip(steps, twists, rates)
         ]
         command = ControlCommand(
             time=sensed.time,

@@ -180,11 +180,14 @@ class ForceResult:
 @dataclass
 class FingerCommand:
     """Command for finger i: joint positions θ_i + θ̇_i dt, joint velocities θ̇_i, and the
-    fingertip body velocity V_{pf_i} (6, in F_i) they realise."""
+    fingertip body velocity V_{pf_i} (6, in F_i) they realise; ``motion_rate``: the joint
+    rates of the desired fingertip motion V^d alone, without eq. (22)'s force correction,
+    where the pipeline resolves them (``CoSAM2Pipeline(motion_rates=True)``), else None."""
 
     theta: np.ndarray
     theta_dot: np.ndarray
     twist: np.ndarray
+    motion_rate: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -53,41 +53,27 @@ def task_poses(hand: HandModel, lift: float, rotate_deg: float) -> list[np.ndarr
 class FeedforwardPipeline(CoSAM2Pipeline):
     """The CoSAM² pipeline that also gives, each step, the joint rates of the desired
     fingertip motion alone (``motion_rates``: the IK of the Coordinated Motion Generator's
-    twists V^d, without the force correction of eq. 22) — the rates the Joint Level
-    Controller feeds forward through the servos' lag (:mod:`sim.joint_control`).  Each
-    step first gives the Coordinated Motion Generator the sensed joint positions, for its
-    steering's joint-limit damper."""
+    twists V^d, without the force correction of eq. 22, resolved in the IK's own call) —
+    the rates the Joint Level Controller feeds forward through the servos' lag
+    (:mod:`sim.joint_control`).  Each step first gives the Coordinated Motion Generator the
+    sensed joint positions, for its steering's joint-limit damper."""
 
-    motion_rates: list[np.ndarray] | None = None
+    def __init__(self, *args, **kwargs):
+        kwargs["motion_rates"] = True
+        super().__init__(*args, **kwargs)
+        #: The motion rate of every finger from the last step (None before the first).
+        self.last_motion_rates: list[np.ndarray | None] | None = None
 
     def step(self, sensed, dt):
         if isinstance(self.coordinator, CoordinatedMotionGenerator):
             self.coordinator.joint_positions = [f.theta for f in sensed.fingers]
         command = super().step(sensed, dt)
-        motion = command.motion
-        rows = motion.contact_rows or [None] * len(sensed.fingers)
-        jacobians = [
-            f.jacobian if f.jacobian is not None else self.ik.jacobian(i, f.theta)
-            for i, f in enumerate(sensed.fingers)
-        ]
-        if self.batch_ik is not None:  # every finger in one call
-            thetas = [f.theta for f in sensed.fingers]
-            steps = self.batch_ik.joint_steps(thetas, motion.fingertip_twists, jacobians, dt, rows)
-        else:
-            steps = [
-                self.ik.joint_step(i, f.theta, V, J, dt)
-                if C is None or self.prioritised_ik is None
-                else self.prioritised_ik.prioritised_joint_step(i, f.theta, V, J, dt, C)
-                for i, (f, V, J, C) in enumerate(
-                    zip(sensed.fingers, motion.fingertip_twists, jacobians, rows)
-                )
-            ]
-        self.motion_rates = [rates for _, rates in steps]
+        self.last_motion_rates = [f.motion_rate for f in command.fingers]
         return command
 
     def feedforward(self, finger: int) -> np.ndarray | None:
         """The motion rate of ``finger`` from the last step (None before the first)."""
-        return None if self.motion_rates is None else self.motion_rates[finger]
+        return None if self.last_motion_rates is None else self.last_motion_rates[finger]
 
 
 #: Trust region of the coordinated law's steering (rad/s per finger): at most 2 mrad per
