@@ -131,21 +131,23 @@ def read_contact(
     """
     points, normals, forces, torques, weights = [], [], [], [], []
     f6 = np.zeros(6)
-    for i in range(data.ncon):
-        contact = data.contact[i]
-        pair = (int(contact.geom[0]), int(contact.geom[1]))
-        if (
-            pair not in ((pad_geom, object_geom), (object_geom, pad_geom))
-            or contact.efc_address < 0
-        ):
-            continue
+    # The contact list's fields as arrays (one row per contact): the pair's contacts found
+    # at once, not by reading every contact of the scene.
+    contacts = data.contact
+    geom = contacts.geom
+    pair = ((geom[:, 0] == pad_geom) & (geom[:, 1] == object_geom)) | (
+        (geom[:, 0] == object_geom) & (geom[:, 1] == pad_geom)
+    )
+    found = np.flatnonzero(pair & (contacts.efc_address >= 0))
+    frames, positions, second = contacts.frame, contacts.pos, geom[:, 1]
+    for i in found.tolist():
         mujoco.mj_contactForce(model, data, i, f6)
-        frame = contact.frame.reshape(3, 3)  # rows: normal, tangent 1, tangent 2
-        sign = 1.0 if pair[1] == object_geom else -1.0  # force on geom[1] is +frameᵀ f
+        frame = frames[i].reshape(3, 3)  # rows: normal, tangent 1, tangent 2
+        sign = 1.0 if second[i] == object_geom else -1.0  # force on geom[1] is +frameᵀ f
         force = sign * frame.T @ f6[:3]
         torque = sign * frame.T @ f6[3:]
         inward = sign * frame[0]  # from the finger into the object
-        points.append(contact.pos.copy())
+        points.append(positions[i].copy())
         normals.append(inward)
         forces.append(force)
         torques.append(torque)
