@@ -10,15 +10,18 @@ Generator (with its solver rungs, ``ForceResult.solve_time``), the Compliance Mo
 Controller and the Inverse Kinematics (joint steps and the Jacobians it supplies) — and
 the whole ``step``, whose remainder is the pipeline's own work (contact coordinates from
 tactile data, bookkeeping). "controller" is the wall time of the call that turns the
-sensed state into joint commands: ``step``, and for the loaded hand the joint rates it
-feeds forward (``FeedforwardPipeline``).
+sensed state into joint commands: ``step`` (the loaded hand's ``FeedforwardPipeline``
+resolves the joint rates it feeds forward in the IK's own call, and its "feedforward
+(rest)" is its work outside ``step``).
 
-* **physics**: the closed loop in MuJoCo; a tick is the wall time between consecutive
-  ticks (sensing + the controller + the physics steps of one control period), sensing
-  timed separately;
+* **physics** (the headline): the closed loop in MuJoCo; a tick is the wall time between
+  consecutive ticks (sensing + the controller + the physics steps of one control
+  period), sensing timed separately;
 * **no physics**: the sensed states recorded in that run replayed through a fresh
-  pipeline (its warm starts and start times evolve as in the run), so the controller
-  sees realistic states and nothing else runs.
+  pipeline (its warm starts and start times evolve as in the run), each command kept on
+  the frozen heap as the loop's log keeps it (:func:`sim.loop.frozen_heap`): the same
+  work as in the loop, with nothing else running between two ticks — where in the loop
+  sensing and physics evict the controller's code and data from the caches.
 
 The first :data:`WARMUP_TICKS` task ticks of each run are not measured (first calls,
 caches); the compiled kernels have been loaded (or compiled) before, during the grasp
@@ -220,7 +223,7 @@ def _parts() -> list[str]:
         *modules,
         "pipeline (rest)",
         "step",
-        "feedforward rates",
+        "feedforward (rest)",
         "controller",
         "physics + harness (rest)",
         "tick",
@@ -234,7 +237,7 @@ def summarise(ticks: list[dict], feedforward: bool = False) -> dict:
         tick["pipeline (rest)"] = tick["step"] - sum(tick.get(p, 0.0) for p in MODULES)
         controller = tick.setdefault("controller", tick["step"])
         if controller > tick["step"] and feedforward:
-            tick["feedforward rates"] = controller - tick["step"]
+            tick["feedforward (rest)"] = controller - tick["step"]
         if "sensing" in tick:
             tick["physics + harness (rest)"] = tick["tick"] - controller - tick["sensing"]
     out: dict[str, Any] = {}
@@ -277,15 +280,15 @@ def run(
             feedforward = facts["feedforward"]
             common = {"scenario": name, "fingers": SCENARIOS[name], "method": method, **facts}
             records.append(
+                {**common, "physics": True, "samples": len(ticks), **summarise(ticks, feedforward)}
+            )
+            records.append(
                 {
                     **common,
                     "physics": False,
                     "samples": len(replay),
                     **summarise(replay, feedforward),
                 }
-            )
-            records.append(
-                {**common, "physics": True, "samples": len(ticks), **summarise(ticks, feedforward)}
             )
     return records
 

@@ -27,7 +27,7 @@ def test_quick_run_of_every_scenario_writes_its_outputs_and_the_docs_table(capsy
         assert record["samples"] == record["ticks"] - WARMUP_TICKS - (1 if record["physics"] else 0)
         assert record["physics"] == ("real_time_factor" in record and "sensing" in record)
         assert 0 < record["real_time_factor"] < 10
-        assert ("feedforward rates" in record) == (record["scenario"] == "allegro-like")
+        assert ("feedforward (rest)" in record) == (record["scenario"] == "allegro-like")
     text = docs.read_text()
     assert text.startswith("# Page\n\nbefore\n\n") and text.endswith(f"{DOCS_END}\n\nafter\n")
     assert "old table" not in text and "| force generation |" in text
@@ -79,15 +79,15 @@ def test_summary_reports_p99_and_the_table_the_real_time_factor():
     # Without a separate controller time the controller is the step; the rest is the tick's.
     assert summary["controller"]["median_s"] == pytest.approx(4e-4)
     assert summary["physics + harness (rest)"]["median_s"] == pytest.approx(4e-3 - 4e-4 - 1e-5)
-    assert "feedforward rates" not in summary
+    assert "feedforward (rest)" not in summary
     text = table([_record(summary)])
     assert "| tick | 4 ms / 7 ms (100%) |" in text and "real-time factor | 0.50" in text
 
 
-def test_feedforward_rates_are_the_controller_outside_step():
+def test_feedforward_rest_is_the_controller_outside_step():
     ticks = [{"step": 1e-4, "controller": 1.5e-4, "tick": 1.5e-4} for _ in range(50)]
     summary = summarise(ticks, feedforward=True)
-    assert summary["feedforward rates"]["median_s"] == pytest.approx(5e-5)
+    assert summary["feedforward (rest)"]["median_s"] == pytest.approx(5e-5)
 
 
 def test_a_run_without_measured_ticks_still_makes_a_record_and_a_table():

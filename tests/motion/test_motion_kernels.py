@@ -466,8 +466,9 @@ def test_object_target_kernel_is_tracking_twist_and_gravity_wrench():
         close(wrench, gravity_wrench(g_po[:3, :3], mass, com, gravity) + task)
 
 
+@pytest.mark.parametrize("fingers", [None, (2, 0, 2)])  # entry i is finger i, or as named
 @pytest.mark.parametrize("rows", ["none", "all", "mixed"])
-def test_batched_joint_steps_are_the_per_finger_steps(rows):
+def test_batched_joint_steps_are_the_per_finger_steps(rows, fingers):
     k, n = 3, 4
     lower = [RNG.uniform(-1, -0.005, n) for _ in range(k)]
     upper = [RNG.uniform(0.005, 1, n) for _ in range(k)]
@@ -481,12 +482,13 @@ def test_batched_joint_steps_are_the_per_finger_steps(rows):
         "all": [RNG.normal(size=(3, 6)) for _ in range(k)],
         "mixed": [None, RNG.normal(size=(3, 6)), None],
     }[rows]
-    steps = ik.joint_steps(thetas, twists, jacobians, 0.01, Cs)
+    steps = ik.joint_steps(thetas, twists, jacobians, 0.01, Cs, fingers)
     for i, ((theta_cmd, rates), C) in enumerate(zip(steps, Cs)):
+        f = i if fingers is None else fingers[i]
         if C is None:
-            ref = ik.joint_step(i, thetas[i], twists[i], jacobians[i], 0.01)
+            ref = ik.joint_step(f, thetas[i], twists[i], jacobians[i], 0.01)
         else:
-            ref = ik.prioritised_joint_step(i, thetas[i], twists[i], jacobians[i], 0.01, C)
+            ref = ik.prioritised_joint_step(f, thetas[i], twists[i], jacobians[i], 0.01, C)
         close(theta_cmd, ref[0])
         close(rates, ref[1])
 

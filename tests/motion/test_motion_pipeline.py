@@ -251,3 +251,37 @@ def test_profiled_step_times_exactly_the_pipeline_modules():
         .step(sensed, 0.01)
         .timings
     )
+
+
+def test_motion_rates_realise_the_desired_fingertip_motion_alone():
+    """CoSAM2Pipeline(motion_rates=True): each finger's motion_rate realises V^d (without
+    eq. 22's force correction, which the commanded twist has); the joint commands are
+    those of the pipeline without it."""
+    pytest.importorskip("grasp_forces")
+    from motion.forces import GraspForceGenerator
+
+    rng = np.random.default_rng(5)
+    g_po, fingers, chains = hand_made_state(rng)
+    obj, tips = Sphere(RHO), [Plane(), Plane()]
+    sensed = SensedState(
+        0.0,
+        g_po,
+        [
+            FingerSensing(np.zeros(6), g, contact_point=p, contact_normal=z, wrench=np.zeros(6))
+            for g, p, z in fingers
+        ],
+    )
+    commands = []
+    for motion_rates in (False, True):
+        forcegen = GraspForceGenerator(obj, tips, mu=0.8, model="sf", torsional_mu=0.005)
+        pipe = build(chains, forcegen)
+        pipe.motion_rates = motion_rates
+        commands.append(pipe.step(sensed, 0.01))
+    plain, fed = commands
+    for i, (a, b) in enumerate(zip(plain.fingers, fed.fingers)):
+        assert a.motion_rate is None
+        np.testing.assert_array_equal(a.theta_dot, b.theta_dot)
+        J = chains[i].body_jacobian(np.zeros(6))
+        V_d = fed.motion.fingertip_twists[i]
+        np.testing.assert_allclose(J @ b.motion_rate, V_d, atol=1e-10)
+        assert np.linalg.norm(b.twist - V_d) > 1e-4  # the force correction is not in it
