@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
-from motion.rigid import pose
+from motion.rigid import cross, pose
 from motion.surfaces import Plane, Sphere, Surface
 from motion.types import FingerSensing, SensedState
 from sim.models import HandModel
@@ -160,9 +160,7 @@ def read_contact(
     normal = np.einsum("i,ij->j", w, np.asarray(normals))
     normal /= np.linalg.norm(normal)
     force = np.sum(forces, axis=0)
-    torque = np.sum(
-        [t + np.cross(p - centre, f) for p, f, t in zip(points, forces, torques)], axis=0
-    )
+    torque = np.sum([t + cross(p - centre, f) for p, f, t in zip(points, forces, torques)], axis=0)
     return ContactReading(True, centre, normal, force, torque)
 
 
@@ -181,7 +179,7 @@ def fingertip_surface(shape: str, radius: float) -> Surface:
 def fingertip_wrench(reading: ContactReading, g_pf: np.ndarray) -> np.ndarray:
     """F_i^m: the finger's wrench on the object in F_i, moment about F_i's origin."""
     R, p = g_pf[:3, :3], g_pf[:3, 3]
-    moment = np.cross(reading.point - p, reading.force) + reading.torque
+    moment = cross(reading.point - p, reading.force) + reading.torque
     return np.concatenate([R.T @ reading.force, R.T @ moment])
 
 
