@@ -39,11 +39,11 @@ from grasp_forces.problem import CHECK_TOL, ForceProblem, verdict
 from grasp_forces.pyramid import Pyramid, check_options
 from grasp_forces.scaling import Scaling, problem_scaling
 from grasp_forces.solvers.qp import DAQP_SOLVED, DaqpData, not_found, tolerance_options
-from grasp_forces.tick_result import TickResult
-from grasp_forces.validation import finite_vector, positive_int, spd_weights, tolerance
+from grasp_forces.tick_result import TickResult, TickSolver
+from grasp_forces.validation import positive_int, spd_weights, tolerance
 
 
-class QpSolver:
+class QpSolver(TickSolver):
     """min xᵀWx over friction pyramids, tick after tick, for grasps of one structure.
 
     Parameters
@@ -89,20 +89,6 @@ class QpSolver:
         self._units, self._force, self._length = NO_UNITS, 1.0, 1.0
         self._scaling: Scaling | None = None
         self._upper, self._lower = np.zeros(0), np.zeros(0)
-
-    def update(self, wrench=None, *, grasp: Grasp | None = None) -> None:
-        """The new tick's ``wrench`` (6,) and/or ``grasp``; what is not given is kept."""
-        if grasp is not None:
-            if not isinstance(grasp, Grasp):
-                raise ValueError(f"grasp: expected a Grasp, got {type(grasp).__name__}")
-            if grasp.cones.key != self.grasp.cones.key:
-                raise ValueError(
-                    "grasp: its contact models or f_max limits differ from the solver's grasp"
-                )
-            self.grasp = grasp
-        if wrench is not None:
-            self.wrench = finite_vector(wrench, 6, "wrench")
-            self.wrench.setflags(write=False)
 
     def solve(self) -> TickResult:
         """Solve this tick (see :class:`grasp_forces.tick_result.TickResult`)."""

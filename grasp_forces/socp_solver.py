@@ -42,10 +42,9 @@ from grasp_forces.grasp import Grasp
 from grasp_forces.problem import CHECK_TOL, verdict
 from grasp_forces.scaling import Scaling, problem_scaling
 from grasp_forces.solvers.socp import SOCPData
-from grasp_forces.tick_result import TickResult
+from grasp_forces.tick_result import TickResult, TickSolver
 from grasp_forces.validation import (
     choice,
-    finite_vector,
     positive_int,
     spd_weights,
     tolerance,
@@ -57,7 +56,7 @@ OBJECTIVES = ("min_normal", "min_norm")
 SocpResult = TickResult
 
 
-class SocpSolver:
+class SocpSolver(TickSolver):
     """min Σ f_n (``"min_normal"``) or xᵀWx (``"min_norm"``) over the exact friction cones,
     tick after tick, for grasps of one structure.
 
@@ -114,20 +113,6 @@ class SocpSolver:
         self._P_of: Scaling | None = None  # the units its P was built for
         self._P_nnz = 0
         self._b = np.zeros(0)  # Clarabel's b for the working grasp it holds
-
-    def update(self, wrench=None, *, grasp: Grasp | None = None) -> None:
-        """The new tick's ``wrench`` (6,) and/or ``grasp``; what is not given is kept."""
-        if grasp is not None:
-            if not isinstance(grasp, Grasp):
-                raise ValueError(f"grasp: expected a Grasp, got {type(grasp).__name__}")
-            if grasp.cones.key != self.grasp.cones.key:
-                raise ValueError(
-                    "grasp: its contact models or f_max limits differ from the solver's grasp"
-                )
-            self.grasp = grasp
-        if wrench is not None:
-            self.wrench = finite_vector(wrench, 6, "wrench")
-            self.wrench.setflags(write=False)
 
     def solve(self) -> TickResult:
         """Solve this tick (see :class:`grasp_forces.tick_result.TickResult`)."""

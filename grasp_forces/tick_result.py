@@ -1,13 +1,38 @@
-"""One tick's answer of a per-tick solver (:class:`grasp_forces.socp_solver.SocpSolver`,
-:class:`grasp_forces.qp_solver.QpSolver`): light to build, converted to a
-:class:`grasp_forces.Solution` on demand."""
+"""What the per-tick solvers (:class:`grasp_forces.socp_solver.SocpSolver`,
+:class:`grasp_forces.qp_solver.QpSolver`) share: their :meth:`TickSolver.update`, and one
+tick's answer, light to build, converted to a :class:`grasp_forces.Solution` on demand."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from grasp_forces.api import objective_value, units_note
+from grasp_forces.grasp import Grasp
 from grasp_forces.problem import Solution
+from grasp_forces.validation import finite_vector
+
+
+class TickSolver:
+    """The update half of a per-tick solver: the tick's ``grasp`` and ``wrench``."""
+
+    grasp: Grasp
+    wrench: np.ndarray | None
+
+    def update(self, wrench=None, *, grasp: Grasp | None = None) -> None:
+        """The new tick's ``wrench`` (6,) and/or ``grasp``; what is not given is kept."""
+        if grasp is not None:
+            if not isinstance(grasp, Grasp):
+                raise ValueError(f"grasp: expected a Grasp, got {type(grasp).__name__}")
+            if grasp.cones.key != self.grasp.cones.key:
+                raise ValueError(
+                    "grasp: its contact models or f_max limits differ from the solver's grasp"
+                )
+            self.grasp = grasp
+        if wrench is not None:
+            self.wrench = finite_vector(wrench, 6, "wrench")
+            self.wrench.setflags(write=False)
 
 
 class TickResult:
