@@ -77,28 +77,55 @@ def _rows(G, G_u, gram, A, w, w_r):
 
 @njit(cache=True, error_model="numpy")
 def sigma_min(G, scale, B):
-    """σ_min of diag(1, 1, 1, 1/L, 1/L, 1/L) G (L = ``scale``, G of rank 6) by one-sided Jacobi
-    (Hestenes) on its six rows, copied into B (7 × m; row 6 keeps the squared row norms,
-    refreshed each sweep and updated by each rotation): the rows are rotated pairwise until
-    every pair's cosine is ≤ JACOBI_TOL, which bounds the relative error of every σ² by
-    5·JACOBI_TOL (Demmel–Veselić); the singular values are then the row norms."""
+    """σ_min of G_s = diag(1, 1, 1, 1/L, 1/L, 1/L) G (L = ``scale``, G of rank 6), copied into
+    B (7 × m; row 6 is scratch): for m > 6 first G_s = [L₆ 0] Q by Householder reflectors
+    from the right (backward stable: σ_min moves by O(ε)‖G_s‖, as LAPACK's SVD), then
+    one-sided Jacobi (Hestenes) on the six rows of the 6 × 6 factor: the rows are rotated
+    pairwise until every pair's cosine is ≤ JACOBI_TOL, which bounds the relative error of
+    every σ² by 5·JACOBI_TOL (Demmel–Veselić); the singular values are then the row norms."""
     m = G.shape[1]
-    norms = B[6]
     for i in range(6):
         f = 1.0 if i < 3 else 1.0 / scale
         for c in range(m):
             B[i, c] = G[i, c] * f
+    width = min(m, 6)
+    v = B[6]
+    for j in range(6 if m > 6 else 0):
+        # The reflector I − 2vvᵀ/‖v‖² mapping row j's tail B[j, j:] onto α e_j.
+        norm = 0.0
+        for c in range(j, m):
+            norm += B[j, c] * B[j, c]
+        if norm == 0.0:
+            continue
+        alpha = -math.sqrt(norm) if B[j, j] >= 0.0 else math.sqrt(norm)
+        v[j] = B[j, j] - alpha
+        length = v[j] * v[j]
+        for c in range(j + 1, m):
+            v[c] = B[j, c]
+            length += v[c] * v[c]
+        B[j, j] = alpha
+        for c in range(j + 1, m):
+            B[j, c] = 0.0
+        f = 2.0 / length
+        for i in range(j + 1, 6):
+            total = 0.0
+            for c in range(j, m):
+                total += B[i, c] * v[c]
+            total *= f
+            for c in range(j, m):
+                B[i, c] -= total * v[c]
+    norms = v
     for _ in range(JACOBI_SWEEPS):
         for i in range(6):
             total = 0.0
-            for c in range(m):
+            for c in range(width):
                 total += B[i, c] * B[i, c]
             norms[i] = total
         rotated = False
         for p in range(5):
             for q in range(p + 1, 6):
                 gamma = 0.0
-                for c in range(m):
+                for c in range(width):
                     gamma += B[p, c] * B[q, c]
                 alpha, beta = norms[p], norms[q]
                 if not abs(gamma) > JACOBI_TOL * math.sqrt(alpha * beta):
@@ -108,7 +135,7 @@ def sigma_min(G, scale, B):
                 t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
                 cos = 1.0 / math.sqrt(1.0 + t * t)
                 sin = cos * t
-                for c in range(m):
+                for c in range(width):
                     x, y = B[p, c], B[q, c]
                     B[p, c] = cos * x - sin * y
                     B[q, c] = sin * x + cos * y
@@ -118,7 +145,7 @@ def sigma_min(G, scale, B):
     best = math.inf
     for i in range(6):
         total = 0.0
-        for c in range(m):
+        for c in range(width):
             total += B[i, c] * B[i, c]
         best = min(best, total)
     return math.sqrt(best)
@@ -130,7 +157,7 @@ S_, LAM, RHO, NT_V, D, WDZ, DS, DL, DS_A, DL_A, BETA, INV_BETA = range(12)
 RD, DZ, DZ_A = range(3)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _nt_scaling(V, i, lo, hi):
     """The Nesterov–Todd scaling W = β(2vvᵀ − J) of cone i (rows lo:hi; a nonnegative ray when
     hi = lo + 1) with W λ = W⁻¹ s, from V's rows S_ and LAM: v into row NT_V, β and 1/β into
@@ -156,7 +183,7 @@ def _nt_scaling(V, i, lo, hi):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _apply_w(X, xr, lo, hi, V, i, inverse, Y, yr):
     """Y[yr, lo:hi] ← W X[xr, lo:hi] (or W⁻¹ = (2Jv vᵀJ − J)/β) on cone i (in place allowed)."""
     sign = -1.0 if inverse else 1.0
@@ -170,7 +197,7 @@ def _apply_w(X, xr, lo, hi, V, i, inverse, Y, yr):
         Y[yr, j] = f * (q * V[NT_V, j] + X[xr, j])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _max_step(V, x, dx, lo, hi):
     """The largest α with V[x] + α V[dx] in the cone (V[x] inside; inf when every α ≥ 0 is):
     the smallest positive root of det(x + α dx) = c + bα + aα², det y = y₀² − ‖y₁‖²."""
@@ -199,7 +226,7 @@ def _max_step(V, x, dx, lo, hi):
     return best
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _step(V, cones, n_cones):
     """The largest α ≤ 1/IPM_STEP keeping s + α Δs and λ + α Δλ in every cone."""
     alpha = 1.0 / IPM_STEP
@@ -209,7 +236,7 @@ def _step(V, cones, n_cones):
     return alpha
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _direction(MT, WMT, H, n, m_c, V, N, dz, cones, n_cones):
     """The Newton direction for the scaled complementarity right-hand side V[D]: H Δz =
     (W⁻¹M)ᵀd − r_d (H = MᵀW⁻²M, factorised) into N[dz]; V[WDZ] = W⁻¹MΔz, V[DS] = MΔz,
