@@ -1,16 +1,19 @@
 """``cosam bench batch``: :func:`grasp_forces.batch.evaluate` against the per-grasp loop, in one run.
 
 Per k and contact model (point contacts with friction or soft fingers, μ = 0.5, μ_t =
-5 mm, on a ball of radius 50 mm) the grasps are drawn at random — uniform contact directions, so about half are not force closure —
-plus a tenth with collinear contacts, and the wrench is the weight of 1 kg plus a random
-load. Timed, each over all N grasps: the batch call for the verdict and margin (with
-σ_min), for the BHM forces alone and for the min-Σf_n forces alone; and the per-grasp
-loop of ``Grasp.force_closure()`` + ``internal_force_margin()`` + ``sigma_min()``,
-``solve(..., "bhm-newton")`` and ``solve(..., "socp", "min_normal")``. The same loop
-checks the batch answers: identical verdicts, the statuses that differ, BHM x against
+5 mm, on a ball of radius 50 mm) the grasps are drawn at random — uniform contact
+directions, so about half are not force closure — plus a tenth with collinear contacts,
+and the wrench is the weight of 1 kg plus a random load. Timed, each over all N grasps
+(the median of REPEATS calls): the batch call for the verdict and margin (with σ_min),
+for the verdict alone (``margin=False``, with σ_min), for the BHM forces alone and for
+the min-Σf_n forces alone; and the per-grasp loop of ``Grasp.force_closure()`` +
+``internal_force_margin()`` + ``sigma_min()``, ``solve(..., "bhm-newton")`` and
+``solve(..., "socp", "min_normal")``. The same loop checks the batch answers: identical
+verdicts (of both batch calls), the statuses that differ, BHM x against
 ``solve(..., "bhm-newton", tol=1e-12)`` (the default test stops within about 1e-6 of the
-optimum, the batch within 1e-12) and min-Σf_n optimal values (the forces of a linear
-objective need not be unique), as relative errors.
+optimum, the batch within 1e-12; where the two differ by more than 1e-6, against
+``solve(..., "sdp")`` instead, counted as ``bhm_newton_overruled``) and min-Σf_n optimal
+values (the forces of a linear objective need not be unique), as relative errors.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ from grasp_forces.batch import evaluate
 WRENCH_SCALE = np.array([2.0, 2.0, 2.0, 0.05, 0.05, 0.05])
 #: Friction coefficient, and the soft fingers' torsional μ_t (m).
 MU, TORSIONAL_MU = 0.5, 0.005
+#: Timed calls of each batch evaluation; the median counts (the machine is shared).
+REPEATS = 5
 
 
 def grasps(rng: np.random.Generator, n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -70,14 +75,19 @@ def measure(k: int, n: int, model: str = "pcwf", seed: int = 0) -> dict:
     timed, results = {}, {}
     calls: tuple[tuple[str, dict[str, Any]], ...] = (
         ("closure", {}),
+        ("verdict", {"margin": False}),
         ("bhm", {"wrench": wrench, "min_normal": False}),
         ("min_normal", {"wrench": wrench, "bhm": False}),
     )
     for key, kwargs in calls:
-        start = time.perf_counter()
-        results[key] = evaluate(positions, normals, **contacts, **kwargs)
-        timed[key] = time.perf_counter() - start
+        durations = []
+        for _ in range(REPEATS):
+            start = time.perf_counter()
+            results[key] = evaluate(positions, normals, **contacts, **kwargs)
+            durations.append(time.perf_counter() - start)
+        timed[key] = float(np.median(durations))
     closure = results["closure"].closure
+    verdicts = results["verdict"].closure
     margins = results["closure"].margin
     bhm_status, bhm_x = _computed(results["bhm"].bhm_status), _computed(results["bhm"].bhm_x)
     mn_status = _computed(results["min_normal"].min_normal_status)
@@ -85,9 +95,11 @@ def measure(k: int, n: int, model: str = "pcwf", seed: int = 0) -> dict:
     loop = {"closure": 0.0, "bhm": 0.0, "min_normal": 0.0}
     checks = {
         "verdicts_differ": 0,
+        "verdict_only_differ": 0,
         "bhm_status_differ": 0,
         "min_normal_status_differ": 0,
         "bhm_x_rel_max": 0.0,
+        "bhm_newton_overruled": 0,
         "min_normal_value_rel_max": 0.0,
         "margin_abs_max": 0.0,
     }
@@ -107,11 +119,17 @@ def measure(k: int, n: int, model: str = "pcwf", seed: int = 0) -> dict:
         socp = solve(grasp(i), wrench, "socp", "min_normal")
         loop["min_normal"] += time.perf_counter() - start
         checks["verdicts_differ"] += int(verdict != closure[i])
+        checks["verdict_only_differ"] += int(verdict != verdicts[i])
         if math.isfinite(margin):
             checks["margin_abs_max"] = max(checks["margin_abs_max"], abs(margin - margins[i]))
         checks["bhm_status_differ"] += int(reference.status != bhm_status[i])
         if reference.success and bhm_status[i] == "optimal":
             error = np.linalg.norm(bhm_x[i] - reference.x) / np.linalg.norm(reference.x)
+            if error > 1e-6:
+                # The SDP formulation of the same Φ arbitrates (Φ is strictly convex).
+                checks["bhm_newton_overruled"] += 1
+                sdp = solve(grasp(i), wrench, "sdp")
+                error = np.linalg.norm(bhm_x[i] - sdp.x) / np.linalg.norm(sdp.x)
             checks["bhm_x_rel_max"] = max(checks["bhm_x_rel_max"], float(error))
         checks["min_normal_status_differ"] += int(socp.status != mn_status[i])
         if socp.success and mn_status[i] == "optimal":
@@ -122,8 +140,9 @@ def measure(k: int, n: int, model: str = "pcwf", seed: int = 0) -> dict:
     record = {"k": k, "model": model, "grasps": n, "force_closure_share": float(closure.mean())}
     for key, seconds in timed.items():
         record[f"batch_{key}_per_s"] = _rate(n, seconds)
-        record[f"loop_{key}_per_s"] = _rate(n, loop[key])
-        record[f"{key}_speedup"] = loop[key] / seconds
+        # The verdict-only call against the loop's verdict + margin (which it replaces).
+        record[f"loop_{key}_per_s"] = _rate(n, loop.get(key, loop["closure"]))
+        record[f"{key}_speedup"] = loop.get(key, loop["closure"]) / seconds
     return record | checks
 
 
@@ -142,9 +161,10 @@ def table(records: list[dict]) -> str:
         "grasps",
         "force closure",
         "verdict + margin /s (loop)",
+        "verdict only /s",
         "BHM forces /s (loop)",
         "min Σf_n /s (loop)",
-        "verdicts, statuses differ",
+        "verdicts (+ verdict only), statuses differ",
         "BHM x rel. err.",
         "min Σf_n rel. err.",
     ]
@@ -154,8 +174,10 @@ def table(records: list[dict]) -> str:
             f"{r[f'batch_{key}_per_s']:.3g} ({r[f'loop_{key}_per_s']:.3g}, ×{r[f'{key}_speedup']:.0f})"
             for key in ("closure", "bhm", "min_normal")
         ]
+        rates.insert(1, f"{r['batch_verdict_per_s']:.3g}")
         differ = (
-            f"{r['verdicts_differ']}, {r['bhm_status_differ']} / {r['min_normal_status_differ']}"
+            f"{r['verdicts_differ']} + {r['verdict_only_differ']}, "
+            f"{r['bhm_status_differ']} / {r['min_normal_status_differ']}"
         )
         rows.append(
             [
@@ -165,7 +187,7 @@ def table(records: list[dict]) -> str:
                 f"{r['force_closure_share']:.0%}",
                 *rates,
                 differ,
-                f"{r['bhm_x_rel_max']:.1e}",
+                f"{r['bhm_x_rel_max']:.1e} ({r['bhm_newton_overruled']} by SDP)",
                 f"{r['min_normal_value_rel_max']:.1e}",
             ]
         )

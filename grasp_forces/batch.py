@@ -54,7 +54,8 @@ class BatchResult:
         The internal-force margin max t (:meth:`grasp_forces.Grasp.internal_force_margin`,
         N per unit Σ f_n), to 1e-10 + 1e-7·|t|; −inf when no internal force has Σ f_n = 1;
         NaN where neither the interior-point nor the barrier method converged (the verdict
-        is then decided by the rank alone when rank G < 6).
+        is then decided by the rank alone when rank G < 6). With ``margin=False`` the bound
+        that proves the verdict (:func:`evaluate`).
     rank : (N,) int
         Numerical rank of G (the package's rank rule).
     sigma_min : (N,) float
@@ -136,6 +137,7 @@ def evaluate(
     *,
     bhm: bool = True,
     min_normal: bool = True,
+    margin: bool = True,
 ) -> BatchResult:
     """Force closure, margins, σ_min and (given ``wrench``) BHM and min-Σf_n forces of N grasps.
 
@@ -153,6 +155,10 @@ def evaluate(
         The wrench to balance (object frame); without it no forces are computed.
     bhm, min_normal : bool
         Which forces to compute for the wrench (both by default).
+    margin : bool
+        False (only without a wrench): the verdict alone — the interior-point method stops
+        at the first proof of either side of the threshold, and ``margin`` holds that proof's
+        bound: an attained margin > 1e-9 where force closure, else an upper bound ≤ 1e-9 on it.
 
     Returns
     -------
@@ -184,6 +190,10 @@ def evaluate(
         mu_t = np.ones((n, k))
     limits = _per_contact(f_max, n, k, "f_max", optional=True)
     forces = wrench is not None
+    if forces and not margin:
+        raise ValueError(
+            "margin: the forces start from the max-margin internal force; pass margin=True"
+        )
     W = np.zeros((n, 6))
     if forces:
         w = (
@@ -198,7 +208,7 @@ def evaluate(
         W[:] = w
     m = int(K.X_DIMS[models].sum())
     rank = np.zeros(n, dtype=np.int64)
-    margin, sigma_min = np.zeros(n), np.zeros(n)
+    margins, sigma_min = np.zeros(n), np.zeros(n)
     shape = (n, m) if forces else (0, m)
     bhm_x, mn_x = np.zeros(shape), np.zeros(shape)
     codes = np.zeros((2, shape[0]), dtype=np.int64)
@@ -214,8 +224,9 @@ def evaluate(
         W,
         forces and bhm,
         forces and min_normal,
+        not margin,
         rank,
-        margin,
+        margins,
         sigma_min,
         bhm_x,
         codes[0],
@@ -260,12 +271,12 @@ def evaluate(
             method="socp",
             objective="min_normal",
         )
-    closure = (rank == 6) & (margin > K.CLOSURE_TOL)
+    closure = (rank == 6) & (margins > K.CLOSURE_TOL)
     names_array = np.array(STATUS_NAMES)
     with_bhm, with_min_normal = forces and bhm, forces and min_normal
     return BatchResult(
         closure,
-        margin,
+        margins,
         rank,
         sigma_min,
         bhm_x if with_bhm else None,

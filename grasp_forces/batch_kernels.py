@@ -679,10 +679,13 @@ def _feasible_start(start, A, r, w_r, models, mu, f_max, scale, ipm_ws, Z):
 
 
 @njit(cache=True)
-def _margin(u, u0, A, r, rhs, models, mu, no_limits, ipm_ws, barrier_ws):
+def _margin(u, u0, A, r, rhs, models, mu, no_limits, verdict_only, ipm_ws, barrier_ws):
     """The internal-force margin max t (A u = rhs, Σ f_n = 1 among the rows, cones shifted by
     t), u ← its maximiser: the interior-point method, the barrier method where it fails.
-    −inf when no u has A u = rhs, NaN when neither method converged. ``no_limits``: k infs."""
+    −inf when no u has A u = rhs, NaN when neither method converged. ``no_limits``: k infs.
+    ``verdict_only``: the interior-point method stops at the first proof of either side of
+    CLOSURE_TOL and returns that proof's bound: an attained t > CLOSURE_TOL (u ← that
+    internal force) or an upper bound ≤ CLOSURE_TOL on max t."""
     Z = barrier_ws[5]
     h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws
     dim = null_space_qr(A, r, rhs, models, Z, u0, real, Mq, X)
@@ -695,7 +698,7 @@ def _margin(u, u0, A, r, rhs, models, mu, no_limits, ipm_ws, barrier_ws):
     c[:n] = 0.0
     z[dim] = t0
     c[dim] = -1.0
-    status, _, _ = conic_ipm(
+    status, _, gap = conic_ipm(
         z,
         n,
         h,
@@ -708,7 +711,7 @@ def _margin(u, u0, A, r, rhs, models, mu, no_limits, ipm_ws, barrier_ws):
         MARGIN_ABS,
         MARGIN_REL,
         -K.CLOSURE_TOL,
-        False,
+        verdict_only,
         IPM_MAX_ITER,
         V,
         WMT,
@@ -718,6 +721,8 @@ def _margin(u, u0, A, r, rhs, models, mu, no_limits, ipm_ws, barrier_ws):
     if status == K.OPTIMAL:
         combine(u0, Z, dim, z, u)
         return z[dim]
+    if verdict_only and status == K.INFEASIBLE:
+        return z[dim] + gap
     u[:] = u0
     tau = K.barrier_degree(models, no_limits, False) / (abs(t0) + 1e-3)
     status, t, _, _ = K.barrier_solve(
@@ -907,6 +912,7 @@ def evaluate_batch(
     wrenches,
     do_bhm,
     do_min_normal,
+    verdict_only,
     rank,
     margin,
     sigma,
@@ -918,7 +924,8 @@ def evaluate_batch(
     mn_status,
     mn_value,
 ):
-    """The loop of :func:`grasp_forces.batch.evaluate` over N grasps (outputs written in place).
+    """The loop of :func:`grasp_forces.batch.evaluate` over N grasps (outputs written in place;
+    ``verdict_only``: the margins as the bounds of :func:`_margin`, for calls without forces).
 
     A force status of :data:`~grasp_forces.kernels.ERROR` also marks a row whose feasibility
     is within :data:`DECIDED` of the boundary: the caller solves it per grasp."""
@@ -961,7 +968,9 @@ def evaluate_batch(
             A[r, U * i] = 1.0 / K.mu_a(models[i], mu[n, i])
         rhs[:r] = 0.0
         rhs[r] = 1.0
-        t = _margin(u_int, u0, A, r + 1, rhs, models, mu[n], no_limits, ipm_ws, barrier_ws)
+        t = _margin(
+            u_int, u0, A, r + 1, rhs, models, mu[n], no_limits, verdict_only, ipm_ws, barrier_ws
+        )
         margin[n] = t
         if not (do_bhm or do_min_normal):
             continue

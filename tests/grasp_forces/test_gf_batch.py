@@ -132,6 +132,30 @@ def test_large_loads_never_disagree_with_an_answer(load):
     assert answered > 0
 
 
+def test_verdict_only_matches_force_closure_and_bounds_the_margin():
+    """margin=False: the per-grasp verdicts (random, collinear and two-contact grasps), and a
+    margin bound on the proven side: attained (≤ the max margin) where force closure, an
+    upper bound (≥ it) elsewhere."""
+    rng = np.random.default_rng(6)
+    cases = [_ball(rng, 150, 3), _ball(rng, 80, 4), _collinear(rng, 20, 3), _ball(rng, 20, 2)]
+    closures = 0
+    for positions, normals in cases:
+        verdict = evaluate(positions, normals, mu=0.5, margin=False)
+        full = evaluate(positions, normals, mu=0.5)
+        for n in range(len(positions)):
+            grasp = Grasp.from_arrays(positions[n], normals[n], mu=0.5)
+            assert verdict.closure[n] == grasp.force_closure(), n
+        closures += verdict.closure.sum()
+        tol = 1e-10 + 1e-7 * np.abs(full.margin)
+        fc = verdict.closure
+        assert (verdict.margin[fc] > 1e-9).all() and (
+            verdict.margin[fc] <= full.margin[fc] + tol[fc]
+        ).all()
+        rest = ~fc & (full.rank == 6)
+        assert (verdict.margin[rest] >= full.margin[rest] - tol[rest]).all()
+    assert closures > 0
+
+
 def test_bad_input_names_the_field():
     positions, normals = _ball(np.random.default_rng(4), 2, 3)
     with pytest.raises(ValueError, match="normals"):
@@ -142,3 +166,5 @@ def test_bad_input_names_the_field():
         evaluate(positions, normals, model="sf")
     with pytest.raises(ValueError, match="wrench"):
         evaluate(positions, normals, wrench=[1.0, 2.0])
+    with pytest.raises(ValueError, match="margin"):
+        evaluate(positions, normals, wrench=WRENCH, margin=False)
