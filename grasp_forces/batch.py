@@ -4,9 +4,10 @@
 friction coefficients, one contact model per contact slot — and returns per grasp the
 force-closure verdict and the internal-force margin, the rank and σ_min of the grasp
 map and, for a given wrench, the BHM forces (the unique minimiser of the paper's Φ)
-and min-Σf_n forces. No Python runs per grasp: the grasp maps and ranks, σ_min (one-sided
-Jacobi), the margins, feasible starts and min-Σf_n forces (a primal–dual interior-point
-method) and Newton on Φ are the compiled kernels of :mod:`grasp_forces.batch_kernels`.
+and min-Σf_n forces (``margin=False``: the verdict alone, sooner). No Python runs per
+grasp: the grasp maps and ranks, σ_min (an LQ reduction and one-sided Jacobi), the
+margins, feasible starts and min-Σf_n forces (a primal–dual interior-point method) and
+Newton on Φ are the compiled kernels of :mod:`grasp_forces.batch_kernels`.
 
 The answers are those of the per-grasp API on the same data (tests/grasp_forces/
 test_gf_batch.py checks them on random grasps). The compiled Newton works in SI units
