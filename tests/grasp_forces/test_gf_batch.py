@@ -32,6 +32,9 @@ def _collinear(rng, n, k):
 
 def _compare(positions, normals, wrench=WRENCH, **kwargs):
     result = evaluate(positions, normals, wrench=wrench, **kwargs)
+    assert result.bhm_x is not None and result.bhm_status is not None
+    assert result.min_normal_x is not None and result.min_normal_status is not None
+    assert result.min_normal_objective is not None
     per_contact = {
         key: np.broadcast_to(np.asarray(v, dtype=float), positions.shape[:2])
         for key, v in kwargs.items()
@@ -104,6 +107,8 @@ def test_large_loads_never_disagree_with_an_answer(load):
     positions, normals = _ball(rng, 40, 4)
     limits = np.where(rng.uniform(size=(40, 4)) < 0.3, 10.0 * load, np.inf)
     result = evaluate(positions, normals, mu=0.8, f_max=limits, wrench=wrench)
+    assert result.bhm_x is not None and result.bhm_status is not None
+    assert result.min_normal_x is not None and result.min_normal_status is not None
     tol = 1e-6 * (1.0 + np.linalg.norm(wrench))
     answered = 0
     for n in range(len(positions)):
