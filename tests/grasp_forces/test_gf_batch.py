@@ -32,6 +32,9 @@ def _collinear(rng, n, k):
 
 def _compare(positions, normals, wrench=WRENCH, **kwargs):
     result = evaluate(positions, normals, wrench=wrench, **kwargs)
+    assert result.bhm_x is not None and result.bhm_status is not None
+    assert result.min_normal_x is not None and result.min_normal_status is not None
+    assert result.min_normal_objective is not None
     per_contact = {
         key: np.broadcast_to(np.asarray(v, dtype=float), positions.shape[:2])
         for key, v in kwargs.items()
@@ -104,6 +107,8 @@ def test_large_loads_never_disagree_with_an_answer(load):
     positions, normals = _ball(rng, 40, 4)
     limits = np.where(rng.uniform(size=(40, 4)) < 0.3, 10.0 * load, np.inf)
     result = evaluate(positions, normals, mu=0.8, f_max=limits, wrench=wrench)
+    assert result.bhm_x is not None and result.bhm_status is not None
+    assert result.min_normal_x is not None and result.min_normal_status is not None
     tol = 1e-6 * (1.0 + np.linalg.norm(wrench))
     answered = 0
     for n in range(len(positions)):
@@ -132,6 +137,30 @@ def test_large_loads_never_disagree_with_an_answer(load):
     assert answered > 0
 
 
+def test_verdict_only_matches_force_closure_and_bounds_the_margin():
+    """margin=False: the per-grasp verdicts (random, collinear and two-contact grasps), and a
+    margin bound on the proven side: attained (≤ the max margin) where force closure, an
+    upper bound (≥ it) elsewhere."""
+    rng = np.random.default_rng(6)
+    cases = [_ball(rng, 150, 3), _ball(rng, 80, 4), _collinear(rng, 20, 3), _ball(rng, 20, 2)]
+    closures = 0
+    for positions, normals in cases:
+        verdict = evaluate(positions, normals, mu=0.5, margin=False)
+        full = evaluate(positions, normals, mu=0.5)
+        for n in range(len(positions)):
+            grasp = Grasp.from_arrays(positions[n], normals[n], mu=0.5)
+            assert verdict.closure[n] == grasp.force_closure(), n
+        closures += verdict.closure.sum()
+        tol = 1e-10 + 1e-7 * np.abs(full.margin)
+        fc = verdict.closure
+        assert (verdict.margin[fc] > 1e-9).all() and (
+            verdict.margin[fc] <= full.margin[fc] + tol[fc]
+        ).all()
+        rest = ~fc & (full.rank == 6)
+        assert (verdict.margin[rest] >= full.margin[rest] - tol[rest]).all()
+    assert closures > 0
+
+
 def test_bad_input_names_the_field():
     positions, normals = _ball(np.random.default_rng(4), 2, 3)
     with pytest.raises(ValueError, match="normals"):
@@ -142,3 +171,5 @@ def test_bad_input_names_the_field():
         evaluate(positions, normals, model="sf")
     with pytest.raises(ValueError, match="wrench"):
         evaluate(positions, normals, wrench=[1.0, 2.0])
+    with pytest.raises(ValueError, match="margin"):
+        evaluate(positions, normals, wrench=WRENCH, margin=False)
