@@ -43,6 +43,10 @@ REDUCED_TOL = 10.0
 #: 1e-8 is off by up to 2e-4 relative (random 2–8-contact grasps), at 1e-9 by 1e-5; Σ f_n is
 #: met on every instance at 1e-8, at 1e-9 not (docs/bhm.md, "The SDP").
 DEFAULT_TOL = {"bhm": 1e-9, "min_normal": 1e-8}
+#: An SDP answer's Φ(x), at an x moved onto G x = w, must lie within PHI_TOL (1 + |Φ|) of the
+#: dual bound, a tenth of CHECK_TOL: the bound's own error reached 1.4e-6 relative (docs/bhm.md,
+#: "Units of Φ's SDP").
+PHI_TOL = 1e-7
 
 
 @dataclass
@@ -185,60 +189,71 @@ def _p_blocks(grasp: Grasp) -> list[tuple[np.ndarray, dict[int, np.ndarray]]]:
     return blocks + slacks
 
 
-def phi_units(wrench: np.ndarray) -> tuple[float, ...]:
-    """The units (N) Φ's SDP is posed in, in turn until Clarabel's answer is accepted: for a
-    load's unit F = 2ⁿ > 1 N (:func:`grasp_forces.bhm.start.force_unit`) 2^⌊n/2⌋ ≈ √F and
-    2^⌊3n/4⌋ ≈ F^¾ N, else newtons.
+def phi_units(wrench: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """The units (u, v) Φ's SDP is posed in (P in u N, P⁻¹ in v N⁻¹; :func:`_phi_program`), in
+    turn until Clarabel's answer is accepted. For a load's unit F = 2ⁿ
+    (:func:`grasp_forces.bhm.start.force_unit`) above 1 N: u = v = 2^⌊n/2⌋ ≈ √F, u = v =
+    2^⌊3n/4⌋ ≈ F^¾, then the same u with v = 1/u; below 1 N: newtons, then u = 1/v = F; at
+    F = 1 newtons.
 
     At Φ's optimum P's eigenvalues run from O(1) N (where tr(W_p P) and tr(W_i P⁻¹) balance)
-    to O(F) N: in units of √F N they lie within a factor √F of 1 either way. Below 1 N the
-    squeeze of O(1) N dominates and newtons are the scale. Posed in newtons, Clarabel stopped
-    at 1e9 N with a false infeasibility certificate after one iteration, and from 1e8 N its
-    dual objective no longer bounded Φ (docs/bhm.md, "The SDP").
+    to O(F) N above 1 N, P⁻¹'s from O(1/F) to O(1): u = v = √F centres P's, u = 1/v = √F
+    both (with force limits at 10 × the load Clarabel stopped short of its tolerances in the
+    first two). Below 1 N P⁻¹ dominates, P is O(F) and P⁻¹ O(1/F): u = 1/v = F makes
+    both O(1). Newtons come first there: they certify infeasibility on rank-deficient grasps
+    where the scaled SDP runs to max_iter (docs/bhm.md, "Units of Φ's SDP").
     """
     exponent = math.frexp(force_unit(wrench))[1] - 1
-    if exponent <= 0:
-        return (1.0,)
-    return tuple(math.ldexp(1.0, (exponent * k) // 4) for k in (2, 3))
+    if exponent == 0:
+        return ((1.0, 1.0),)
+    if exponent < 0:
+        load = math.ldexp(1.0, exponent)
+        return ((1.0, 1.0), (load, 1.0 / load))
+    half, three_quarters = (math.ldexp(1.0, (exponent * k) // 4) for k in (2, 3))
+    return ((half, half), (three_quarters, three_quarters), (half, 1.0 / half))
 
 
 def _phi_program(
-    grasp: Grasp, wrench: np.ndarray, weights: Weights, unit: float
-) -> tuple[LMIProgram, float]:
-    """(program, constant): Φ/u (eq. 17) in units of u = ``unit`` N, one Schur-complement LMI
-    per block of P.
+    grasp: Grasp, wrench: np.ndarray, weights: Weights, units: tuple[float, float]
+) -> tuple[LMIProgram, float, float]:
+    """(program, constant, c): Φ/c (eq. 17), c = max(u, v), with P in units of u N and P⁻¹
+    (Y) in units of v N⁻¹, (u, v) = ``units``; one Schur-complement LMI per block of P.
 
-    Variables z = (x/u, svec(Y_b/u) per block); block b: [[P_b(x), R_b], [R_b, Y_b]]/u ⪰ 0
-    with R_b = W_i,b^{1/2}, cost (tr(W_p,b P_b(x)) + tr Y_b)/u: the same minimiser as Φ
-    (P is linear in x, so P_b(x)/u = C_b/u + Σ_j (x_j/u) A_j). The constant is tr(W_p C)/u
-    of the f_max blocks (p_s f_max/u, 0 under the default weights).
+    Block b: [[P_b(x), R_b], [R_b, Y_b]] ⪰ 0 with R_b = W_i,b^{1/2} under the congruence
+    diag(u^{-½} I, v^{-½} I), i.e. [[P_b/u, R_b/√(uv)], [R_b/√(uv), Y_b/v]] ⪰ 0, in the
+    variables z = (x/u, svec(Y_b/v) per block) (P is linear in x, so
+    P_b(x)/u = C_b/u + Σ_j (x_j/u) A_j); cost (u tr(W_p,b P_b/u) + v tr(Y_b/v))/c: the same
+    minimiser as Φ. The constant is tr(W_p C)/c of the f_max blocks (p_s f_max/c, 0 under the
+    default weights).
     """
+    unit, dual = units
     blocks = _p_blocks(grasp)
     sizes = [C.shape[0] for C, _ in blocks]
     n = grasp.m + sum(s * (s + 1) // 2 for s in sizes)
     q = np.zeros(n)
     G, w = _independent_rows(grasp, wrench)
     program = LMIProgram(n, q, np.hstack((G, np.zeros((len(w), n - grasp.m)))), w / unit)
+    scale = max(unit, dual)
     constant, offset = 0.0, grasp.m
     for (C, terms), Wp, Wi, size in zip(blocks, weights.p_blocks, weights.i_blocks, sizes):
         values, vectors = np.linalg.eigh(Wi)
-        R = (vectors * np.sqrt(values)) @ vectors.T / unit
+        R = (vectors * np.sqrt(values)) @ vectors.T / math.sqrt(unit * dual)
         full = np.zeros((2 * size, 2 * size))
         full[:size, :size], full[:size, size:], full[size:, :size] = C / unit, R, R
         lifted = {}
         for var, A in terms.items():
             lifted[var] = np.zeros_like(full)
             lifted[var][:size, :size] = A
-            q[var] += float((Wp * A).sum())
+            q[var] += float((Wp * A).sum()) * unit / scale
         for i, j in zip(*svec_indices(size, "upper")):  # Y_b's entries: unit symmetric matrices
             entry = np.zeros_like(full)
             entry[size + i, size + j] = entry[size + j, size + i] = 1.0
             lifted[offset] = entry
-            q[offset] = 1.0 if i == j else 0.0
+            q[offset] = dual / scale if i == j else 0.0
             offset += 1
         program.add(full, lifted)
-        constant += float((Wp * C).sum()) / unit
-    return program, constant
+        constant += float((Wp * C).sum()) / scale
+    return program, constant, scale
 
 
 def _min_normal_program(grasp: Grasp, wrench: np.ndarray) -> LMIProgram:
@@ -289,17 +304,20 @@ def solve_sdp(
             return BackendResult(np.full(grasp.m, np.nan), status, message, iterations, info=info)
         return BackendResult(np.array(z[: grasp.m]), "optimal", message, iterations, info=info)
     weights = Weights(structure(grasp.contacts), W_p, W_i)
-    iterations, messages = 0, []
+    iterations, messages, statuses = 0, [], set()
     for unit in phi_units(problem.wrench):
         x, status, message, nit, fun = _solve_phi(
             problem, weights, unit, solver, tol, max_iter, verbose
         )
         iterations += nit
-        messages.append(message if unit == 1.0 else f"{message} (posed in units of {unit:g} N)")
+        if unit != (1.0, 1.0):
+            message += f" (P posed in units of {unit[0]:g} N, P⁻¹ of {unit[1]:g} N⁻¹)"
+        messages.append(message)
+        statuses.add(status)
         if status in ("optimal", "singular"):
             break
     message = "; then ".join(messages)
-    if status in ("singular", "error", "infeasible"):
+    if status != "optimal" and statuses & {"singular", "error", "infeasible"}:
         reached = x if status == "singular" else None
         return _thin_interior(problem, solver, tol, message, iterations, info, reached, fun)
     if status != "optimal":
@@ -310,35 +328,48 @@ def solve_sdp(
 def _solve_phi(
     problem: ForceProblem,
     weights: Weights,
-    unit: float,
+    unit: tuple[float, float],
     solver: str,
     tol: float,
     max_iter: int,
     verbose: bool,
 ) -> tuple[np.ndarray, str, str, int, float | None]:
-    """(x, status, message, iterations, Φ) of Φ's SDP posed in units of ``unit`` N.
+    """(x, status, message, iterations, Φ) of Φ's SDP posed in the units ``unit`` of
+    :func:`phi_units`.
 
-    "optimal" only where P(x) ≻ 0 and Φ(x) itself lies within CHECK_TOL (1 + |Φ|) of the dual
-    bound; "singular" where the solver's x has a singular P (Φ then the solver's estimate).
+    The solver's x is moved onto G x = w (:func:`_on_wrench`), so that Φ(x) ≥ Φ*: "optimal"
+    only where then P(x) ≻ 0 and Φ(x) lies within :data:`PHI_TOL` (1 + |Φ|) of the dual
+    bound; "singular", with the solver's own x (for the acceptance check to judge) and its
+    estimate of Φ, where P is singular at either.
     """
     grasp = problem.grasp
-    program, constant = _phi_program(grasp, problem.wrench, weights, unit)
+    program, constant, scale = _phi_program(grasp, problem.wrench, weights, unit)
     z, status, message, iterations, costs = _run(program, solver, tol, max_iter, verbose)
-    x = unit * np.array(z[: grasp.m])
-    primal, dual, constant = (unit * value for value in (*costs, constant))
+    x = unit[0] * np.array(z[: grasp.m])
+    primal, dual, constant = (scale * value for value in (*costs, constant))
     if status != "optimal":
         return x, status, message, iterations, None
-    if _min_eigenvalue(grasp, x) <= 0.0:
+    on_wrench = _on_wrench(grasp, problem.wrench, x)
+    if min(_min_eigenvalue(grasp, x), _min_eigenvalue(grasp, on_wrench)) <= 0.0:
         return x, "singular", message, iterations, primal + constant
+    x = on_wrench
     fun = _phi(grasp, weights, x)
     excess = fun - (dual + constant)
-    if not excess <= CHECK_TOL * (1.0 + abs(fun)):  # Φ of this x is not certified
+    if not excess <= PHI_TOL * (1.0 + abs(fun)):  # Φ of this x is not certified
         message += (
             f"; not accepted: Φ(x) = {fun:.10g} exceeds the dual bound by {excess:.3g} "
             "(the solver's residuals hide part of Φ)"
         )
         return x, "error", message, iterations, None
     return x, "optimal", message, iterations, fun
+
+
+def _on_wrench(grasp: Grasp, wrench: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """x plus the least-norm correction onto G x = w. The solver's residual in G x = w, at its
+    tolerance, is relative to max(1, ‖w‖): below 1 N a relative error of up to 1e-9/‖w‖ in
+    the load, which near an f_max limit let Φ(x) fall 1e-5 below Φ* (docs/bhm.md, "The SDP")."""
+    G, w = _independent_rows(grasp, wrench)
+    return x + np.linalg.lstsq(G, w - G @ x, rcond=None)[0]
 
 
 def _phi(grasp: Grasp, weights: Weights, x: np.ndarray) -> float:
