@@ -522,7 +522,8 @@ def bhm_newton(
     difference-form change (:func:`phi_change`), :data:`ERROR` once the move step·max|d|
     falls below MIN_STEP (1 + max|u|). Converged after a full step from an iterate u whose
     Newton decrement λ² = ∇Φᵀd satisfies λ²/2 ≤ tol (1 + |Φ(u)|) (docs/bhm.md, "Stopping
-    rule"). ``warm``: u need not satisfy A u = w, and the first step is the infeasible-start
+    rule"), u on A u = w (:func:`on_plane`) and the step a solution of the KKT system
+    (:func:`kkt_solved`): only then is λ² = dᵀH d the certificate of optimality it stands for. ``warm``: u need not satisfy A u = w, and the first step is the infeasible-start
     Newton step, taken in full; if it leaves the cones the kernel stops with :data:`RESTART`
     (the caller supplies a feasible start and calls again with ``first`` = the next
     iteration). Iterations are numbered from ``first``. Returns (status, iterations, Φ,
@@ -548,7 +549,14 @@ def bhm_newton(
                 return RESTART, iteration, math.nan, decrement
             warm = False
         else:
-            converged = 0.5 * decrement <= tol * (1.0 + abs(phi))
+            # A certificate only at a point on A u = w (off it, ∇Φᵀd mixes in the step back to
+            # the plane and may be small or negative far from the optimum) whose step solves
+            # the KKT system to round-off.
+            converged = (
+                0.5 * abs(decrement) <= tol * (1.0 + abs(phi))
+                and on_plane(A, r, u, w, res)
+                and kkt_solved(g, H, A, r, sol)
+            )
             # The move step·|d| relative to u: far from the optimum Φ is nearly linear, the
             # Newton step enormous and the accepted step tiny, though the move is not.
             d_max, u_max = 0.0, 0.0
@@ -574,6 +582,53 @@ def bhm_newton(
         if converged and step == 1.0:
             return OPTIMAL, iteration, phi, decrement
     return MAX_ITER, max_iter, phi, decrement
+
+
+#: Relative round-off allowed in :func:`on_plane` and :func:`kkt_solved`, against the magnitudes
+#: of the terms summed.
+CERTIFY_ROUNDOFF = 1e-9
+
+
+@njit(cache=True)
+def on_plane(A, r, u, rhs, res):
+    """Whether res = A u − rhs (first r rows) is round-off: |res_i| ≤ CERTIFY_ROUNDOFF ·
+    (Σ_c |A_ic u_c| + |rhs_i|) on every row."""
+    for i in range(r):
+        magnitude = abs(rhs[i])
+        for c in range(u.shape[0]):
+            magnitude += abs(A[i, c] * u[c])
+        if not abs(res[i]) <= CERTIFY_ROUNDOFF * magnitude:
+            return False
+    return True
+
+
+@njit(cache=True)
+def kkt_solved(g, H, A, r, sol):
+    """Whether sol = [d; λ/h] of :func:`kkt_direction` solves H d + Aᵀλ = ∇Φ to round-off
+    (h the largest ∂²Φ/∂a², recomputed): the largest row error against the largest row's
+    magnitude of the terms (the LU's backward error is normwise)."""
+    k = H.shape[0]
+    size = U * k
+    h = 0.0
+    for i in range(k):
+        h = max(h, abs(H[i, 0, 0]))
+    if not h > 0.0:
+        h = 1.0
+    worst = largest = 0.0
+    for i in range(k):
+        for j in range(U):
+            c = U * i + j
+            error, magnitude = -g[c], abs(g[c])
+            for l in range(U):
+                term = H[i, j, l] * sol[U * i + l]
+                error += term
+                magnitude += abs(term)
+            for row in range(r):
+                term = h * A[row, c] * sol[size + row]
+                error += term
+                magnitude += abs(term)
+            worst, largest = max(worst, abs(error)), max(largest, magnitude)
+    return worst <= CERTIFY_ROUNDOFF * largest
 
 
 # --- the barrier method: margin, a strictly feasible start, min Σ f_n --------------------------
@@ -1036,7 +1091,7 @@ def squeeze_start(start, A, r, w, models, mu, f_max, S, lam, res, c, trial):
         c[U * j] += mu_a(models[j], mu[j])
     if not min_slack(c, 0.0, models, mu, np.full(k, math.inf), math.inf) > 0.0:
         return False
-    return squeeze_along(start, c, models, mu, f_max, trial)
+    return squeeze_along(start, c, models, mu, f_max, trial) and start_on_plane(A, r, start, w, res)
 
 
 # --- the per-tick solve (grasp_forces.force_solver) ---------------------------------------
@@ -1518,7 +1573,24 @@ def interior_squeeze(start, A, r, w, models, mu, f_max, S, lam, res, c, trial):
                 c[b + l] *= ratio
     if not inside:
         return False
-    return squeeze_along(start, c, models, mu, f_max, trial)
+    return squeeze_along(start, c, models, mu, f_max, trial) and start_on_plane(A, r, start, w, res)
+
+
+#: Largest ‖A u − w‖∞ / ‖w‖∞ of a squeeze start.
+START_RESIDUAL = 1e-6
+
+
+@njit(cache=True)
+def start_on_plane(A, r, start, w, res):
+    """Whether a squeeze start satisfies A u = w to :data:`START_RESIDUAL` relative to w: a
+    c barely inside the cones squeezes by a huge s, and the round-off of A c ≈ 0 times s
+    would leave the start off the plane (res ← A u − w)."""
+    residual(A, r, start, w, res)
+    largest_w, largest_res = 0.0, 0.0
+    for i in range(r):
+        largest_w = max(largest_w, abs(w[i]))
+        largest_res = max(largest_res, abs(res[i]))
+    return largest_res <= START_RESIDUAL * largest_w
 
 
 @njit(cache=True)

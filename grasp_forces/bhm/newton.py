@@ -13,6 +13,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.linalg import lapack
 
+from grasp_forces import kernels as K
 from grasp_forces.bhm.grasp_data import GraspData
 from grasp_forces.bhm.objective import ARMIJO, MIN_STEP, Objective, interior
 from grasp_forces.bhm.start import no_start_status
@@ -87,7 +88,11 @@ def newton(
                 trial_state = interior(struct, trial, f_max)
             restart = None
         else:
-            converged = 0.5 * decrement <= tol * (1.0 + abs(phi))
+            # As the kernel's: a certificate only on G_u u = w_r (off it, ∇Φᵀd mixes in the
+            # step back to the plane and may be small or negative far from the optimum).
+            converged = 0.5 * abs(decrement) <= tol * (1.0 + abs(phi)) and on_plane(
+                G_u, u.reshape(-1), w_r, rhs[size:]
+            )
             step = 1.0
             # The move step·|d| relative to u: far from the optimum Φ is nearly linear, the
             # Newton step enormous and the accepted step tiny, though the move is not.
@@ -120,3 +125,10 @@ def newton(
             return data.result(u, phi, "time_limit", message, iteration)
     message = f"no convergence in {max_iter} Newton iterations"
     return data.result(u, phi, "max_iter", message, max_iter)
+
+
+def on_plane(G_u: np.ndarray, u: np.ndarray, w_r: np.ndarray, residual: np.ndarray) -> bool:
+    """Whether ``residual`` = G_u u − w_r is round-off against the magnitudes of the terms
+    (:func:`grasp_forces.kernels.on_plane`)."""
+    magnitude = np.abs(G_u).dot(np.abs(u)) + np.abs(w_r)
+    return bool(np.all(np.abs(residual) <= K.CERTIFY_ROUNDOFF * magnitude))

@@ -1,0 +1,139 @@
+"""The compiled ``bhm-newton`` stops only at a certified optimum: checked against the SDP of Φ
+(Clarabel through cvxpy) and the Python Newton loop (``history=True`` runs it), on a grasp
+whose squeeze start lies off G x = w and on a sweep of random grasps."""
+
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+from grasp_forces import Grasp, solve
+from grasp_forces import kernels as K
+from grasp_forces.bhm import compiled
+from grasp_forces.bhm.compiled import KernelData
+
+#: Three PCWF contacts on a 5 cm ball where the internal force found by alternating
+#: projections is barely inside the cones: squeezing along it goes far off G x = w.
+POSITIONS = np.array(
+    [
+        [-0.032433333056284194, -0.004613315415345348, -0.037772956301283606],
+        [0.049975399897538846, -0.0007467407700392021, -0.0013790515956393038],
+        [0.02149564514304775, 0.0055400653680531785, -0.044802286946113205],
+    ]
+)
+NORMALS = -POSITIONS / np.linalg.norm(POSITIONS, axis=1, keepdims=True)
+WRENCH = np.array(
+    [
+        1.237799257960956,
+        0.7827652552460252,
+        9.652055045273553,
+        -0.08940431853304315,
+        -0.05318867946444995,
+        -0.013724305560509138,
+    ]
+)
+
+
+def _sdp(grasp, wrench):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return solve(grasp, wrench, "sdp", "bhm", tol=1e-10, max_iter=500)
+
+
+def _kernel_problem(grasp):
+    kernel = KernelData(grasp)
+    size = K.U * len(grasp.contacts)
+    G_u = np.zeros((6, size))
+    K.u_columns(kernel.G, kernel.models, kernel.mu, kernel.mu_t, G_u)
+    return kernel, G_u
+
+
+def test_off_plane_squeeze_is_no_start_and_the_fresh_solve_is_the_optimum():
+    grasp = Grasp.from_arrays(POSITIONS, NORMALS, 0.5, "pcwf")
+    kernel, G_u = _kernel_problem(grasp)
+    size = G_u.shape[1]
+    S, lam, res = np.zeros((7, 7)), np.zeros(7), np.zeros(7)
+    start, c, trial = np.zeros(size), np.zeros(size), np.zeros(size)
+    w = WRENCH.copy()
+    found = K.interior_squeeze(
+        start, G_u, 6, w, kernel.models, kernel.mu, kernel.f_max, S, lam, res, c, trial
+    )
+    off = np.abs(G_u @ start - w).max() / np.abs(w).max()
+    assert off > 1e-3 and not found  # the squeezed point, left in start, is off the plane
+
+    # Newton from that point reaches a small or negative ∇Φᵀd before it reaches the plane:
+    # no "optimal" unless the point is the optimum.
+    n = size + 7
+    buffers = (np.zeros((n, n)), np.zeros(n), np.zeros(7), np.zeros(size))
+    H, d = np.zeros((3, K.U, K.U)), np.zeros(size)
+    phi0 = K.phi_value(start, kernel.models, kernel.mu, kernel.f_max)
+    status, _, phi, _ = K.bhm_newton(
+        start, G_u, 6, w, kernel.models, kernel.mu, kernel.f_max, 1e-8, 1, 200, False, phi0,
+        *buffers, H, d, trial,
+    )  # fmt: skip
+    reference = _sdp(grasp, WRENCH)
+    assert reference.status == "optimal"
+    if status == K.OPTIMAL:
+        assert phi == pytest.approx(reference.fun, rel=1e-6)
+        assert np.abs(G_u @ start - w).max() <= 1e-9 * np.abs(w).max()
+
+    answer = solve(grasp, WRENCH, "bhm-newton")
+    python = solve(grasp, WRENCH, "bhm-newton", history=True)
+    assert answer.status == python.status == "optimal"
+    assert answer.fun == pytest.approx(reference.fun, rel=1e-6)
+    assert python.fun == pytest.approx(reference.fun, rel=1e-6)
+    assert np.allclose(answer.x, python.x, rtol=1e-4, atol=1e-6 * np.abs(python.x).max())
+
+
+def test_kkt_certificate_rejects_a_perturbed_step():
+    grasp = Grasp.from_arrays(POSITIONS, NORMALS, 0.5, "pcwf")
+    kernel, G_u = _kernel_problem(grasp)
+    answer = solve(grasp, WRENCH, "bhm-newton", history=True)
+    u = np.zeros(G_u.shape[1])
+    K.u_from_x(np.asarray(answer.x), kernel.models, kernel.mu, kernel.mu_t, u)
+    g, H = np.zeros(u.size), np.zeros((3, K.U, K.U))
+    K.phi_derivatives(u, kernel.models, kernel.mu, kernel.f_max, g, H)
+    blocks = np.zeros((u.size, u.size))
+    for i in range(3):
+        blocks[4 * i : 4 * i + 4, 4 * i : 4 * i + 4] = H[i]
+    kkt = np.block([[blocks, G_u.T], [G_u, np.zeros((6, 6))]])
+    exact = np.linalg.solve(kkt, np.concatenate([g, np.zeros(6)]))
+    h = np.abs(H[:, 0, 0]).max()
+    sol = np.concatenate([exact[: u.size], exact[u.size :] / h, [0.0]])
+    assert K.kkt_solved(g, H, G_u, 6, sol)
+    sol[u.size] *= 1.0 + 1e-4  # a multiplier: at the optimum d ≈ 0 and Aᵀλ ≈ ∇Φ
+    assert not K.kkt_solved(g, H, G_u, 6, sol)
+
+
+def _random_grasp(rng, k, model):
+    """The benchmark's grasps (contacts on a 5 cm ball, a tenth collinear), f_max on a third."""
+    d = rng.normal(size=(k, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    positions = 0.05 * d
+    if rng.random() < 0.1:
+        positions[:, 1:] = 0.0
+        positions[:, 0] = rng.uniform(-0.05, 0.05, size=k)
+    f_max = float(rng.uniform(10.0, 60.0)) if rng.random() < 1 / 3 else None
+    return Grasp.from_arrays(positions, -d, 0.5, model, torsional_mu=0.005, f_max=f_max)
+
+
+@pytest.mark.parametrize("model", ["pcwf", "sf"])
+@pytest.mark.parametrize("k", [3, 4, 6])
+def test_fresh_path_optimum_is_the_python_paths_on_random_grasps(k, model):
+    rng = np.random.default_rng([11, k, model == "sf"])
+    scale = np.array([2.0, 2.0, 2.0, 0.05, 0.05, 0.05])
+    solved = 0
+    for _ in range(60):
+        grasp = _random_grasp(rng, k, model)
+        wrench = np.array([0.0, 0.0, 9.81, 0.0, 0.0, 0.0]) + scale * rng.normal(size=6)
+        fast = compiled.fresh(grasp, wrench, 1e-8, 50, time.perf_counter())
+        if fast is None or fast.status != "optimal":
+            continue
+        solved += 1
+        reference = solve(grasp, wrench, "bhm-newton", history=True)
+        if reference.status != "optimal" or abs(fast.fun - reference.fun) > 1e-6 * reference.fun:
+            reference = _sdp(grasp, wrench)
+        assert reference.status == "optimal"
+        assert fast.fun == pytest.approx(reference.fun, rel=1e-6)
+    assert solved >= 15
