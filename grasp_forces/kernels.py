@@ -591,15 +591,16 @@ CERTIFY_ROUNDOFF = 1e-9
 
 @njit(cache=True)
 def on_plane(A, r, u, rhs, res):
-    """Whether res = A u − rhs (first r rows) is round-off: |res_i| ≤ CERTIFY_ROUNDOFF ·
-    (Σ_c |A_ic u_c| + |rhs_i|) on every row."""
+    """Whether res = A u − rhs (first r rows) is round-off: max |res_i| ≤ CERTIFY_ROUNDOFF ·
+    max_i (Σ_c |A_ic u_c| + |rhs_i|), normwise (a row whose terms all vanish, a torque the
+    forces balance by symmetry, carries the round-off of the others)."""
+    worst = largest = 0.0
     for i in range(r):
         magnitude = abs(rhs[i])
         for c in range(u.shape[0]):
             magnitude += abs(A[i, c] * u[c])
-        if not abs(res[i]) <= CERTIFY_ROUNDOFF * magnitude:
-            return False
-    return True
+        worst, largest = max(worst, abs(res[i])), max(largest, magnitude)
+    return worst <= CERTIFY_ROUNDOFF * largest
 
 
 @njit(cache=True)

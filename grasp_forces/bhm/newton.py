@@ -128,7 +128,7 @@ def newton(
 
 
 def on_plane(G_u: np.ndarray, u: np.ndarray, w_r: np.ndarray, residual: np.ndarray) -> bool:
-    """Whether ``residual`` = G_u u − w_r is round-off against the magnitudes of the terms
-    (:func:`grasp_forces.kernels.on_plane`)."""
+    """Whether ``residual`` = G_u u − w_r is round-off against the magnitudes of the terms,
+    normwise (:func:`grasp_forces.kernels.on_plane`)."""
     magnitude = np.abs(G_u).dot(np.abs(u)) + np.abs(w_r)
-    return bool(np.all(np.abs(residual) <= K.CERTIFY_ROUNDOFF * magnitude))
+    return bool(np.abs(residual).max() <= K.CERTIFY_ROUNDOFF * magnitude.max())
