@@ -127,13 +127,23 @@ def test_fresh_path_optimum_is_the_python_paths_on_random_grasps(k, model):
     for _ in range(60):
         grasp = _random_grasp(rng, k, model)
         wrench = np.array([0.0, 0.0, 9.81, 0.0, 0.0, 0.0]) + scale * rng.normal(size=6)
+        # The fresh compiled path, and the default answer (where that path declines, the
+        # compiled solve on the general path, else the Python loop).
         fast = compiled.fresh(grasp, wrench, 1e-8, 50, time.perf_counter())
-        if fast is None or fast.status != "optimal":
+        answers = [solve(grasp, wrench, "bhm-newton")]
+        if fast is not None:
+            answers.append(fast)
+        answers = [answer for answer in answers if answer.status == "optimal"]
+        if not answers:
             continue
         solved += 1
         reference = solve(grasp, wrench, "bhm-newton", history=True)
-        if reference.status != "optimal" or abs(fast.fun - reference.fun) > 1e-6 * reference.fun:
-            reference = _sdp(grasp, wrench)
-        assert reference.status == "optimal"
-        assert fast.fun == pytest.approx(reference.fun, rel=1e-6)
+        for answer in answers:
+            if (
+                reference.status != "optimal"
+                or abs(answer.fun - reference.fun) > 1e-6 * reference.fun
+            ):
+                reference = _sdp(grasp, wrench)
+            assert reference.status == "optimal"
+            assert answer.fun == pytest.approx(reference.fun, rel=1e-6)
     assert solved >= 15
