@@ -1,5 +1,5 @@
 """The compiled ``bhm-newton`` stops only at a certified optimum: checked against the SDP of Φ
-(Clarabel through cvxpy) and the Python Newton loop (``history=True`` runs it), on a grasp
+(Clarabel) and the Python Newton loop (``history=True`` runs it), on a grasp
 whose squeeze start lies off G x = w and on a sweep of random grasps."""
 
 import time
@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
+from benchmarks.grasps import random_grasp
 from grasp_forces import Grasp, solve
 from grasp_forces import kernels as K
 from grasp_forces.bhm import compiled
@@ -147,3 +148,24 @@ def test_fresh_path_optimum_is_the_python_paths_on_random_grasps(k, model):
             assert reference.status == "optimal"
             assert answer.fun == pytest.approx(reference.fun, rel=1e-6)
     assert solved >= 15
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e-3])
+def test_six_soft_fingers_at_tiny_loads_reach_the_sdp_optimum(scale):
+    """Six soft fingers at µN–mN loads, where a start off G x = w once stopped Newton at
+    Φ = 6.6e5 (1e-6 N) and 9.2e7 (1e-3 N) against the optimum 170.34: the default solve
+    equals the SDP's Φ and the Python loop's x."""
+    rng = np.random.default_rng(11)
+    for j in range(24):  # the 24th grasp of this draw sequence
+        model = "pcwf" if j % 2 == 0 else "sf"
+        k = int(rng.integers(3 if model == "pcwf" else 2, 7))
+        grasp = random_grasp(rng, k, model)
+        load = np.concatenate((rng.normal(size=3), 0.05 * rng.normal(size=3)))
+    assert len(grasp.contacts) == 6 and grasp.contacts[0].model == "sf"
+    wrench = scale * load
+    sol = solve(grasp, wrench, "bhm-newton")
+    reference = _sdp(grasp, wrench)
+    python = solve(grasp, wrench, "bhm-newton", history=True)
+    assert sol.success and reference.success and python.success
+    assert sol.fun == pytest.approx(reference.fun, rel=1e-6)
+    np.testing.assert_allclose(sol.x, python.x, rtol=0, atol=1e-6 * np.abs(python.x).max())
