@@ -553,7 +553,7 @@ def bhm_newton(
             # the plane and may be small or negative far from the optimum) whose step solves
             # the KKT system to round-off.
             converged = (
-                0.5 * abs(decrement) <= tol * (1.0 + abs(phi))
+                0.5 * decrement <= tol * (1.0 + abs(phi))
                 and on_plane(A, r, u, w, res)
                 and kkt_solved(g, H, A, r, sol)
             )

@@ -90,7 +90,7 @@ def newton(
         else:
             # As the kernel's: a certificate only on G_u u = w_r (off it, ∇Φᵀd mixes in the
             # step back to the plane and may be small or negative far from the optimum).
-            converged = 0.5 * abs(decrement) <= tol * (1.0 + abs(phi)) and on_plane(
+            converged = 0.5 * decrement <= tol * (1.0 + abs(phi)) and on_plane(
                 G_u, u.reshape(-1), w_r, rhs[size:]
             )
             step = 1.0

@@ -339,7 +339,7 @@ def _solve_phi(
 
     The solver's x is moved onto G x = w (:func:`_on_wrench`), so that Φ(x) ≥ Φ*: "optimal"
     only where then P(x) ≻ 0 and Φ(x) lies within :data:`PHI_TOL` (1 + |Φ|) of the dual
-    bound; "singular", with the solver's own x (for the acceptance check to judge) and its
+    bound, or else the solver's own x does; "singular", with the solver's own x (for the acceptance check to judge) and its
     estimate of Φ, where P is singular at either.
     """
     grasp = problem.grasp
@@ -352,16 +352,18 @@ def _solve_phi(
     on_wrench = _on_wrench(grasp, problem.wrench, x)
     if min(_min_eigenvalue(grasp, x), _min_eigenvalue(grasp, on_wrench)) <= 0.0:
         return x, "singular", message, iterations, primal + constant
-    x = on_wrench
-    fun = _phi(grasp, weights, x)
-    excess = fun - (dual + constant)
-    if not excess <= PHI_TOL * (1.0 + abs(fun)):  # Φ of this x is not certified
-        message += (
-            f"; not accepted: Φ(x) = {fun:.10g} exceeds the dual bound by {excess:.3g} "
-            "(the solver's residuals hide part of Φ)"
-        )
-        return x, "error", message, iterations, None
-    return x, "optimal", message, iterations, fun
+    # The x on G x = w first; else the solver's own x, its residual in G x = w then judged by
+    # the acceptance check (near an f_max limit the correction can cost more Φ than it saves).
+    for candidate in (on_wrench, x):
+        fun = _phi(grasp, weights, candidate)
+        excess = fun - (dual + constant)
+        if excess <= PHI_TOL * (1.0 + abs(fun)):
+            return candidate, "optimal", message, iterations, fun
+    message += (
+        f"; not accepted: Φ(x) = {fun:.10g} exceeds the dual bound by {excess:.3g} "
+        "(the solver's residuals hide part of Φ)"
+    )
+    return on_wrench, "error", message, iterations, None
 
 
 def _on_wrench(grasp: Grasp, wrench: np.ndarray, x: np.ndarray) -> np.ndarray:
