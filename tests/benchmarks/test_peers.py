@@ -30,10 +30,9 @@ def test_raw_clarabel_and_daqp_reach_cosams_optimum(model):
         assert _value(daqp, wrench) == pytest.approx(qp, rel=1e-8)
 
 
+@pytest.mark.skipif(not peers.drake_available(), reason="pydrake (with Clarabel) not installed")
 @pytest.mark.parametrize("model", ["pcwf", "sf"])
 def test_drake_resolve_reaches_the_socp_optimum(model):
-    if not peers.drake_available():
-        pytest.skip("pydrake (with its Clarabel) is not installed")
     rng = np.random.default_rng(9)
     grasp = random_grasp(rng, 5, model)
     drake = peers.DrakeResolve(grasp)
