@@ -39,7 +39,7 @@ from grasp_forces.problem import CHECK_TOL, ForceProblem, verdict
 from grasp_forces.pyramid import Pyramid, check_options
 from grasp_forces.scaling import Scaling, problem_scaling
 from grasp_forces.solvers.qp import DAQP_SOLVED, DaqpData, not_found, tolerance_options
-from grasp_forces.tick_result import TickResult, TickSolver
+from grasp_forces.tick_result import LazyTickResult, TickSolver
 from grasp_forces.validation import positive_int, spd_weights, tolerance
 
 
@@ -90,8 +90,8 @@ class QpSolver(TickSolver):
         self._scaling: Scaling | None = None
         self._upper, self._lower = np.zeros(0), np.zeros(0)
 
-    def solve(self) -> TickResult:
-        """Solve this tick (see :class:`grasp_forces.tick_result.TickResult`)."""
+    def solve(self) -> LazyTickResult:
+        """Solve this tick (see :class:`grasp_forces.tick_result.LazyTickResult`)."""
         wrench = self.wrench
         if wrench is None:
             raise ValueError("wrench: give a wrench (update) before the first solve")
@@ -119,7 +119,7 @@ class QpSolver(TickSolver):
             status, message, self.exact_cone, tol, residual, margin, self._force
         )
         why = (message, self._scaling)
-        return TickResult(
+        return LazyTickResult(
             status, self._x, nit, time.perf_counter() - start, grasp, wrench, self, why
         )
 

@@ -42,7 +42,7 @@ from grasp_forces.grasp import Grasp
 from grasp_forces.problem import CHECK_TOL, verdict
 from grasp_forces.scaling import Scaling, problem_scaling
 from grasp_forces.solvers.socp import SOCPData
-from grasp_forces.tick_result import TickResult, TickSolver
+from grasp_forces.tick_result import LazyTickResult, TickSolver
 from grasp_forces.validation import (
     choice,
     positive_int,
@@ -51,9 +51,6 @@ from grasp_forces.validation import (
 )
 
 OBJECTIVES = ("min_normal", "min_norm")
-
-#: The name of one tick's answer (:class:`grasp_forces.tick_result.TickResult`).
-SocpResult = TickResult
 
 
 class SocpSolver(TickSolver):
@@ -114,8 +111,8 @@ class SocpSolver(TickSolver):
         self._P_nnz = 0
         self._b = np.zeros(0)  # Clarabel's b for the working grasp it holds
 
-    def solve(self) -> TickResult:
-        """Solve this tick (see :class:`grasp_forces.tick_result.TickResult`)."""
+    def solve(self) -> LazyTickResult:
+        """Solve this tick (see :class:`grasp_forces.tick_result.LazyTickResult`)."""
         wrench = self.wrench
         if wrench is None:
             raise ValueError("wrench: give a wrench (update) before the first solve")
@@ -140,7 +137,7 @@ class SocpSolver(TickSolver):
         residual, margin = verified(work, w, x, self._units, self._x, self._scratch)
         status, message = verdict(status, message, True, tol, residual, margin, self._force)
         why = (message, self._scaling)
-        return TickResult(
+        return LazyTickResult(
             status, self._x, nit, time.perf_counter() - start, grasp, wrench, self, why
         )
 

@@ -35,14 +35,16 @@ class TickSolver:
             self.wrench.setflags(write=False)
 
 
-class TickResult:
+class LazyTickResult:
     """``status``, ``success``, ``x`` (a view of the solver's array, valid until its next
     ``solve()``: copy it to keep it), ``nit``, ``solve_time``, the tick's ``grasp`` and
     ``wrench``; ``message`` and ``fun`` are computed when read.
 
     ``solver`` provides ``objective``, ``weights``, ``method``, ``backend`` and
     ``exact_cone``; ``why`` is (the acceptance test's message, the units the tick was
-    solved in or None)."""
+    solved in or None). (The compiled :class:`grasp_forces.force_solver.ForceSolver` returns
+    its :class:`~grasp_forces.force_solver.TickResult`, with the acceptance quantities the
+    kernel computed anyway.)"""
 
     __slots__ = ("_solver", "_why", "grasp", "nit", "solve_time", "status", "wrench", "x")
 
