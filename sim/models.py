@@ -208,6 +208,35 @@ def pad_contact(geom, settings: ContactSettings) -> None:
     geom.solref = settings.solref
 
 
+def _limited_joint(body, name: str, kind: str, axis, damping: float, armature: float, limit):
+    """A limited 1-DOF joint of a finger (``limit``: its symmetric range)."""
+    body.add(
+        "joint",
+        name=name,
+        type=kind,
+        axis=axis,
+        damping=damping,
+        armature=armature,
+        range=(-limit, limit),
+        limited=True,
+    )
+
+
+def _visual_link(body, name: str, fromto, radius: float, mass: float) -> None:
+    """A finger link's capsule: mass and looks, no collisions."""
+    body.add(
+        "geom",
+        name=name,
+        type="capsule",
+        fromto=fromto,
+        size=(radius,),
+        mass=mass,
+        contype=0,
+        conaffinity=0,
+        rgba=(0.5, 0.5, 0.55, 1),
+    )
+
+
 def add_object(
     root: mjcf.RootElement,
     shape: str,
@@ -302,16 +331,7 @@ def _flat_finger(
     finger = mjcf.RootElement(model=name)
     carriage = finger.worldbody.add("body", name="carriage", gravcomp=1)
     for axis_name, axis in zip("xyz", np.eye(3)):
-        carriage.add(
-            "joint",
-            name=f"slide_{axis_name}",
-            type="slide",
-            axis=axis,
-            damping=5.0,
-            armature=0.01,
-            range=(-0.2, 0.2),
-            limited=True,
-        )
+        _limited_joint(carriage, f"slide_{axis_name}", "slide", axis, 5.0, 0.01, 0.2)
     carriage.add(
         "geom",
         name="carriage",
@@ -324,18 +344,9 @@ def _flat_finger(
     )
     tip = carriage.add("body", name="fingertip", quat=_quat(tip_rotation), gravcomp=1)
     for axis_name, axis in zip("xyz", np.eye(3)):
-        tip.add(
-            "joint",
-            name=f"hinge_{axis_name}",
-            type="hinge",
-            axis=axis,
-            damping=0.02,
-            armature=1e-4,
-            range=(-1.2, 1.2),
-            limited=True,
-        )
+        _limited_joint(tip, f"hinge_{axis_name}", "hinge", axis, 0.02, 1e-4, 1.2)
     pad_thickness = 0.003
-    tip.add(
+    pad = tip.add(
         "geom",
         name="pad",
         type="box",
@@ -343,23 +354,9 @@ def _flat_finger(
         pos=(0, 0, -pad_thickness),
         mass=0.02,
         rgba=(0.25, 0.55, 0.85, 1),
-        contype=_PAD_CONTYPE,
-        conaffinity=_PAD_CONAFFINITY,
-        condim=settings.pad_condim,
-        friction=(settings.friction, settings.torsional_friction, 0.0),
-        solref=settings.solref,
     )
-    tip.add(
-        "geom",
-        name="link",
-        type="capsule",
-        fromto=(0, 0, -pad_thickness, 0, 0, -0.06),
-        size=(0.006,),
-        mass=0.01,
-        contype=0,
-        conaffinity=0,
-        rgba=(0.5, 0.5, 0.55, 1),
-    )
+    pad_contact(pad, settings)
+    _visual_link(tip, "link", (0, 0, -pad_thickness, 0, 0, -0.06), 0.006, 0.01)
     tip.add("site", name="tip", pos=(0, 0, 0), size=(0.002,), rgba=(1, 1, 0, 1))
     for joint in ("slide_x", "slide_y", "slide_z"):
         finger.actuator.add(
@@ -469,60 +466,13 @@ def _articulated_finger(
     links pointing down, a hemispherical fingertip of radius ``tip_radius``."""
     finger = mjcf.RootElement(model=name)
     base = finger.worldbody.add("body", name="proximal", gravcomp=1)
-    base.add(
-        "joint",
-        name="abduct",
-        type="hinge",
-        axis=(1, 0, 0),
-        damping=0.05,
-        armature=2e-4,
-        range=(-0.8, 0.8),
-        limited=True,
-    )
-    base.add(
-        "joint",
-        name="flex1",
-        type="hinge",
-        axis=(0, 1, 0),
-        damping=0.05,
-        armature=2e-4,
-        range=(-1.5, 1.5),
-        limited=True,
-    )
-    base.add(
-        "geom",
-        name="proximal",
-        type="capsule",
-        fromto=(0, 0, 0, 0, 0, -links[0]),
-        size=(0.007,),
-        mass=0.03,
-        contype=0,
-        conaffinity=0,
-        rgba=(0.5, 0.5, 0.55, 1),
-    )
+    _limited_joint(base, "abduct", "hinge", (1, 0, 0), 0.05, 2e-4, 0.8)
+    _limited_joint(base, "flex1", "hinge", (0, 1, 0), 0.05, 2e-4, 1.5)
+    _visual_link(base, "proximal", (0, 0, 0, 0, 0, -links[0]), 0.007, 0.03)
     distal = base.add("body", name="distal", pos=(0, 0, -links[0]), gravcomp=1)
-    distal.add(
-        "joint",
-        name="flex2",
-        type="hinge",
-        axis=(0, 1, 0),
-        damping=0.05,
-        armature=2e-4,
-        range=(-2.5, 2.5),
-        limited=True,
-    )
-    distal.add(
-        "geom",
-        name="distal",
-        type="capsule",
-        fromto=(0, 0, 0, 0, 0, -links[1]),
-        size=(0.006,),
-        mass=0.02,
-        contype=0,
-        conaffinity=0,
-        rgba=(0.5, 0.5, 0.55, 1),
-    )
-    distal.add(
+    _limited_joint(distal, "flex2", "hinge", (0, 1, 0), 0.05, 2e-4, 2.5)
+    _visual_link(distal, "distal", (0, 0, 0, 0, 0, -links[1]), 0.006, 0.02)
+    pad = distal.add(
         "geom",
         name="pad",
         type="sphere",
@@ -530,12 +480,8 @@ def _articulated_finger(
         pos=(0, 0, -links[1]),
         mass=0.01,
         rgba=(0.25, 0.55, 0.85, 1),
-        contype=_PAD_CONTYPE,
-        conaffinity=_PAD_CONAFFINITY,
-        condim=settings.pad_condim,
-        friction=(settings.friction, settings.torsional_friction, 0.0),
-        solref=settings.solref,
     )
+    pad_contact(pad, settings)
     distal.add("site", name="tip", pos=(0, 0, -links[1]), size=(0.002,), rgba=(1, 1, 0, 1))
     for joint in ("abduct", "flex1", "flex2"):
         finger.actuator.add(
