@@ -159,7 +159,7 @@ def evaluate(
     margin : bool
         False (only without a wrench): the verdict alone — the interior-point method stops
         at the first proof of either side of the threshold, and ``margin`` holds that proof's
-        bound: an attained margin > 1e-9 where force closure, else an upper bound ≤ 1e-9 on it.
+        bound: a lower bound > 1e-9 where force closure, else an upper bound ≤ 1e-9 on it.
 
     Returns
     -------

@@ -307,6 +307,24 @@ def _direction(MT, WMT, H, n, m_c, V, N, dz, cones, n_cones):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FMA)
+def identity_start(MT, c, n, m_c, cones, n_cones, V):
+    """V[LAM] ← θ e (e: the cones' identities) with θ fitting Mᵀλ = c best in least squares
+    (1 where that fit is 0): the dual start of :func:`conic_ipm`."""
+    fit = norm2 = 0.0
+    for j in range(n):
+        total = 0.0
+        for i in range(n_cones):
+            total += MT[j, cones[i]]
+        fit += total * c[j]
+        norm2 += total * total
+    theta = abs(fit) / norm2 if norm2 > 0.0 and fit != 0.0 else 1.0
+    for i in range(m_c):
+        V[LAM, i] = 0.0
+    for i in range(n_cones):
+        V[LAM, cones[i]] = theta
+
+
+@njit(cache=True, error_model="numpy", fastmath=FMA)
 def conic_ipm(
     z,
     n,
@@ -342,7 +360,8 @@ def conic_ipm(
     and the optimum's value is proven on one side of ``decide`` (NaN: no side asked).
     ``decide_only``: stop (OPTIMAL) at the first iterate with value < ``decide``, or
     (INFEASIBLE) once the optimum is proven ≥ ``decide``, whatever the accuracy.
-    MT holds Mᵀ (rows: the n columns of M); V (12 rows), WMT, H and N (4 rows) are scratch.
+    MT holds Mᵀ (rows: the n columns of M); the dual starts from V[LAM] (strictly inside K:
+    :func:`identity_start`, or the caller's); V (12 rows), WMT, H and N (4 rows) are scratch.
     Returns (status, iterations, gap).
     """
     for i in range(m_c):
@@ -350,19 +369,9 @@ def conic_ipm(
         for j in range(n):
             total += MT[j, i] * z[j]
         V[S_, i] = total
-        V[LAM, i] = 0.0
-    # λ = θ e with θ fitting Mᵀλ = c best in least squares.
-    fit = norm2 = c_max = 0.0
+    c_max = 0.0
     for j in range(n):
-        total = 0.0
-        for i in range(n_cones):
-            total += MT[j, cones[i]]
-        fit += total * c[j]
-        norm2 += total * total
         c_max = max(c_max, abs(c[j]))
-    theta = abs(fit) / norm2 if norm2 > 0.0 and fit != 0.0 else 1.0
-    for i in range(n_cones):
-        V[LAM, cones[i]] = theta
     gap = math.inf
     for iteration in range(max_iter + 1):
         value = offset
@@ -593,6 +602,21 @@ def conic_rows(u0, Z, dim, with_t, cap, models, mu, f_max, h, MT):
 
 
 @njit(cache=True, error_model="numpy")
+def _project(u, Z, dim, y):
+    """u ← Z Zᵀu, its projection onto the span of Z's dim orthonormal columns (y: scratch)."""
+    for l in range(dim):
+        total = 0.0
+        for c in range(u.shape[0]):
+            total += Z[c, l] * u[c]
+        y[l] = total
+    for c in range(u.shape[0]):
+        total = 0.0
+        for l in range(dim):
+            total += Z[c, l] * y[l]
+        u[c] = total
+
+
+@njit(cache=True, error_model="numpy")
 def combine(u0, Z, dim, y, u):
     """u ← u0 + Z y."""
     for c in range(u.shape[0]):
@@ -600,6 +624,49 @@ def combine(u0, Z, dim, y, u):
         for l in range(dim):
             total += Z[c, l] * y[l]
         u[c] = total
+
+
+@njit(cache=True, error_model="numpy")
+def dual_rows(A, rows, models, mu, D, h, MT, c):
+    """The margin program's dual data (docs/grasp_forces.md, "Batch evaluation"). With e = 1
+    at every a, n = 1/μ_a there (Σ f_n = nᵀu) and ν = nᵀe, the margin max t over u = x + t e,
+    x in the cones, A_G u = 0 (A's first ``rows`` rows) and nᵀu = 1 is
+    1/ν − min (n/ν)ᵀx over x in the cones with Ã x = b̃, Ã = A_G(I − e nᵀ/ν), b̃ = −A_G e/ν:
+    the dual of min b̃ᵀz subject to s = n/ν + Ãᵀz in the cones, whose z = 0 is strictly
+    feasible. D (rows × 4k) ← Ã with unit rows, c ← b̃ scaled alike, and in the cone rows of
+    :func:`conic_rows` h ← n/ν and MT ← D. Returns 1/ν, or NaN when a row of Ã vanishes."""
+    k = models.shape[0]
+    nu = 0.0
+    for i in range(k):
+        nu += 1.0 / K.mu_a(models[i], mu[i])
+    for j in range(rows):
+        g = 0.0
+        for i in range(k):
+            g += A[j, U * i]
+        norm2 = 0.0
+        for i in range(k):
+            b = U * i
+            for a in range(U):
+                value = A[j, b + a]
+                if a == 0:
+                    value -= g / (K.mu_a(models[i], mu[i]) * nu)
+                D[j, b + a] = value
+                norm2 += value * value
+        if not norm2 > 0.0:
+            return math.nan
+        f = 1.0 / math.sqrt(norm2)
+        for col in range(U * k):
+            D[j, col] *= f
+        c[j] = -g / nu * f
+    row = 0
+    for i in range(k):
+        b = U * i
+        for a in range(K.X_DIMS[models[i]]):
+            h[row] = 1.0 / (K.mu_a(models[i], mu[i]) * nu) if a == 0 else 0.0
+            for j in range(rows):
+                MT[j, row] = D[j, b + a]
+            row += 1
+    return 1.0 / nu
 
 
 # --- starts ---------------------------------------------------------------------------------
@@ -635,7 +702,8 @@ def squeeze_internal(start, u_p, u_int, t_int, models, mu, f_max, no_limits):
 @njit(cache=True)
 def ipm_workspace(k):
     """Scratch of :func:`conic_ipm` for up to k soft-finger contacts with f_max: (h, Mᵀ, c,
-    cone offsets, z, V, W⁻¹Mᵀ, H, N), then that of :func:`null_space_qr`."""
+    cone offsets, z, V, W⁻¹Mᵀ, H, N), then that of :func:`null_space_qr`, then the
+    u-coordinate rows of :func:`dual_rows`."""
     rows, n = 5 * k + 1, U * k + 1
     return (
         np.zeros(rows),
@@ -650,6 +718,7 @@ def ipm_workspace(k):
         np.zeros(U * k, dtype=np.int64),
         np.zeros((U * k, 7)),
         np.zeros((U * k, U * k + 8)),
+        np.zeros((7, U * k)),
     )
 
 
@@ -693,6 +762,7 @@ def _max_shift(u0, Z, dim, t0, cap, models, mu, f_max, abs_tol, rel_tol, stop, d
     c[:n] = 0.0
     z[dim] = t0
     c[dim] = -1.0
+    identity_start(MT, c, n, m_c, cones, n_cones, V)
     status, _, gap = conic_ipm(
         z,
         n,
@@ -735,15 +805,85 @@ def _feasible_start(start, A, r, w_r, models, mu, f_max, scale, ipm_ws, Z):
     return status, z[dim] + gap
 
 
+@njit(cache=True, inline="always")
+def _dual_margin(u, A, rows, models, mu, no_limits, verdict_only, ipm_ws):
+    """The margin by the dual program of :func:`dual_rows`, from z = 0 and the dual at the
+    least-norm x with Ã x = b̃ shifted into the cones along e (Ã e = 0): the interior-point
+    method's value bounds the margin from above, value − gap from below. Returns (status,
+    bound): OPTIMAL with the lower bound (``verdict_only``: once it exceeds CLOSURE_TOL) and
+    u ← the internal force x + t e of the last dual iterate (t: Σ f_n = 1); INFEASIBLE
+    (``verdict_only``) with an upper bound < CLOSURE_TOL; ERROR where it did not decide."""
+    h, MT, c, cones, z, V, WMT, H, N = ipm_ws[:9]
+    D = ipm_ws[12]
+    k = models.shape[0]
+    m_c, n_cones = cone_rows(models, mu, no_limits, math.inf, cones)
+    offset = dual_rows(A, rows, models, mu, D, h, MT, c)
+    if not (offset > 0.0 and K.least_norm(D, rows, c, H, N[INV_D], u)):
+        return K.ERROR, math.nan
+    t0 = _below(u, models, mu, no_limits, math.inf)
+    for i in range(k):
+        u[U * i] -= t0
+    conic_rows(u, D, 0, False, math.inf, models, mu, no_limits, V[LAM], MT)  # λ ← u's cone rows
+    z[:rows] = 0.0
+    status, _, gap = conic_ipm(
+        z,
+        rows,
+        h,
+        m_c,
+        MT,
+        c,
+        offset,
+        cones,
+        n_cones,
+        MARGIN_ABS,
+        MARGIN_REL,
+        K.CLOSURE_TOL,
+        verdict_only,
+        IPM_MAX_ITER,
+        V,
+        WMT,
+        H,
+        N,
+    )
+    value = offset
+    for j in range(rows):
+        value += c[j] * z[j]
+    if verdict_only and status == K.OPTIMAL:  # the value: a bound below the threshold
+        return K.INFEASIBLE, value
+    if status != (K.INFEASIBLE if verdict_only else K.OPTIMAL):
+        return K.ERROR, math.nan
+    t, row = 1.0, 0
+    for i in range(k):
+        b = U * i
+        u[b + 1 : b + U] = 0.0
+        for a in range(K.X_DIMS[models[i]]):
+            u[b + a] = V[LAM, row]
+            row += 1
+        t -= u[b] / K.mu_a(models[i], mu[i])
+    for i in range(k):
+        u[U * i] += t * offset
+    return K.OPTIMAL, value - gap
+
+
 # Inlined into the batch loop: measured faster than a call that passes its 22 scratch arrays.
 @njit(cache=True, inline="always")
 def _margin(u, u0, A, r, rhs, models, mu, no_limits, verdict_only, ipm_ws, barrier_ws):
-    """The internal-force margin max t (A u = rhs, Σ f_n = 1 among the rows, cones shifted by
-    t), u ← its maximiser: the interior-point method, the barrier method where it fails.
-    −inf when no u has A u = rhs, NaN when neither method converged. ``no_limits``: k infs.
+    """The internal-force margin max t (A u = rhs: G's r − 1 rows = 0, then Σ f_n = 1; cones
+    shifted by t), u ← an internal force attaining it: the interior-point method on the
+    smaller of two equivalent programs — the dual one of :func:`_dual_margin` (r − 1
+    variables) or max t in null-space coordinates (m − r + 1 variables, m cone rows) — then
+    the barrier method where it fails. A lower bound within the tolerance of the optimum;
+    −inf when no u has A u = rhs, NaN when no method converged. ``no_limits``: k infs.
     ``verdict_only``: the interior-point method stops at the first proof of either side of
-    CLOSURE_TOL and returns that proof's bound: an attained t > CLOSURE_TOL (u ← that
+    CLOSURE_TOL and returns that proof's bound: a lower bound > CLOSURE_TOL (u ← its
     internal force) or an upper bound ≤ CLOSURE_TOL on max t."""
+    m = 0
+    for i in range(models.shape[0]):
+        m += K.X_DIMS[models[i]]
+    if 2 * (r - 1) <= m:
+        status, bound = _dual_margin(u, A, r - 1, models, mu, no_limits, verdict_only, ipm_ws)
+        if status != K.ERROR:
+            return bound
     Z = barrier_ws[5]
     real, Mq, X, z = ipm_ws[9], ipm_ws[10], ipm_ws[11], ipm_ws[4]
     dim = null_space_qr(A, r, rhs, models, Z, u0, real, Mq, X)
@@ -799,7 +939,7 @@ def _min_normal(u, start, A, r, w_r, models, mu, f_max, ipm_ws, barrier_ws):
     """min Σ f_n with A u = w_r from the strictly feasible ``start``, u ← the forces: the
     interior-point method, the barrier method where it fails. Returns the status."""
     Z = barrier_ws[5]
-    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws
+    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws[:12]
     dim = null_space_qr(A, r, w_r, models, Z, u, real, Mq, X)
     if dim < 0:
         return K.INFEASIBLE
@@ -814,6 +954,7 @@ def _min_normal(u, start, A, r, w_r, models, mu, f_max, ipm_ws, barrier_ws):
         for i in range(models.shape[0]):
             total += Z[U * i, j] / K.mu_a(models[i], mu[i])
         c[j] = total
+    identity_start(MT, c, n, m_c, cones, n_cones, V)
     status, _, _ = conic_ipm(
         z,
         n,
@@ -1033,12 +1174,15 @@ def evaluate_batch(
         else:
             found = K.ERROR
             # Force closure: the least-norm forces squeezed along the max-margin internal force.
-            if (
-                t > 0.0
-                and null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:]) >= 0
-                and squeeze_internal(start, u_p, u_int, t, models, mu[n], f_max[n], no_limits)
-            ):
-                found = K.OPTIMAL
+            dim = null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:12]) if t > 0.0 else -1
+            if dim >= 0:
+                # The internal force exactly in null(G) (the dual margin's is to its residual).
+                _project(u_int, Z, dim, start)
+                t = K.min_slack(u_int, 0.0, models, mu[n], no_limits, math.inf)
+                if t > 0.0 and squeeze_internal(
+                    start, u_p, u_int, t, models, mu[n], f_max[n], no_limits
+                ):
+                    found = K.OPTIMAL
             if found != K.OPTIMAL:
                 found, bound = _feasible_start(
                     start, A, r, w_r, models, mu[n], f_max[n], scale, ipm_ws, barrier_ws[5]
@@ -1067,7 +1211,7 @@ def evaluate_batch(
         bhm_status[n] = found
         if found == K.OPTIMAL and do_bhm:
             # A basis of null(A) for Newton (phase one's barrier fallback leaves its own).
-            dim = null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:])
+            dim = null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:12])
             status, iterations, phi = _bhm(u, start, Z, dim, models, mu[n], f_max[n], barrier_ws)
             bhm_status[n], bhm_iterations[n], bhm_phi[n] = status, iterations, phi
             K.x_from_u(u, models, mu[n], mu_t[n], bhm_x[n])

@@ -183,7 +183,7 @@ def test_large_loads_never_disagree_with_an_answer(load):
 
 def test_verdict_only_matches_force_closure_and_bounds_the_margin():
     """margin=False: the per-grasp verdicts (random, collinear and two-contact grasps), and a
-    margin bound on the proven side: attained (≤ the max margin) where force closure, an
+    margin bound on the proven side: a lower bound (≤ the max margin) where force closure, an
     upper bound (≥ it) elsewhere."""
     rng = np.random.default_rng(6)
     cases = [_ball(rng, 150, 3), _ball(rng, 80, 4), _collinear(rng, 20, 3), _ball(rng, 20, 2)]

@@ -50,12 +50,14 @@ def _ipm(z, h, M, c, dims, decide=np.nan, decide_only=False, V=None, N=None):
     V = np.zeros((12, m_c)) if V is None else V
     N = np.zeros((4, n)) if N is None else N
     WMT, H = np.zeros((n, m_c)), np.zeros((n, n))
+    MT = np.ascontiguousarray(M.T)
+    BK.identity_start(MT, c, n, m_c, cones, len(dims), V)
     return BK.conic_ipm(
         z,
         n,
         h,
         m_c,
-        np.ascontiguousarray(M.T),
+        MT,
         c,
         0.0,
         cones,
@@ -198,3 +200,63 @@ def test_null_space_and_least_norm_from_one_qr(model):
     # Dependent rows: the last a copy of the first.
     A[r] = A[0]
     assert BK.null_space_qr(A, r + 1, rhs, models, Z, u0, *scratch) == -1
+
+
+@pytest.mark.parametrize(("model", "k"), [(K.PCWF, 4), (K.SF, 3), (K.FP, 7)])
+def test_dual_rows_program_has_the_margin_as_its_optimum(model, k):
+    """dual_rows' program — min hᵀx over x in the cones with Mᵀ-rows x = c, solved here by
+    Clarabel — has 1/ν minus its optimum equal to the per-grasp internal-force margin (an
+    SOCP over the forces themselves); its rows annul every a-direction e (Ã e = 0)."""
+    from grasp_forces.grasp import Grasp
+
+    rng = np.random.default_rng(10 + model)
+    models = np.full(k, model, dtype=np.int64)
+    dims = [int(K.X_DIMS[model])] * k
+    m_c, size = sum(dims), K.U * k
+    closures = 0
+    for _ in range(6):
+        # Ball grasps with friction; frictionless normals on a ball would meet at its centre.
+        normals = rng.normal(size=(k, 3))
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        positions = -0.05 * normals if model != K.FP else 0.05 * rng.normal(size=(k, 3))
+        mu, mu_t = rng.uniform(0.3, 1.0, size=k), np.full(k, 0.01)
+        frames = np.zeros((k, 3, 3))
+        for i in range(k):
+            K.default_frame(*normals[i], frames[i])
+        G, G_u = np.zeros((6, m_c)), np.zeros((6, size))
+        K.grasp_maps(positions, frames, models, mu, mu_t, G, G_u)
+        assert np.linalg.matrix_rank(G) == 6
+        D, h, MT, c = np.zeros((7, size)), np.zeros(m_c), np.zeros((6, m_c)), np.zeros(6)
+        offset = BK.dual_rows(G_u, 6, models, mu, D, h, MT, c)
+        e = np.zeros(size)
+        e[:: K.U] = 1.0
+        assert np.abs(D[:6] @ e).max() <= 1e-15
+        assert np.allclose(np.linalg.norm(D[:6], axis=1), 1.0, atol=1e-15)
+        cones = [
+            clarabel.NonnegativeConeT(1) if n == 1 else clarabel.SecondOrderConeT(n) for n in dims
+        ]
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
+        A = sparse.csc_matrix(np.vstack((MT, -np.eye(m_c))))
+        b = np.concatenate((c, np.zeros(m_c)))
+        solution = clarabel.DefaultSolver(
+            sparse.csc_matrix((m_c, m_c)),
+            h,
+            A,
+            b,
+            [clarabel.ZeroConeT(6), *cones],
+            settings,
+        ).solve()
+        assert str(solution.status) == "Solved"
+        grasp = Grasp.from_arrays(
+            positions,
+            normals,
+            mu=mu,
+            model={K.FP: "fp", K.PCWF: "pcwf", K.SF: "sf"}[model],
+            torsional_mu=list(mu_t) if model == K.SF else None,
+        )
+        margin = grasp.internal_force_margin()
+        assert offset - solution.obj_val == pytest.approx(margin, rel=1e-7, abs=1e-9)
+        closures += margin > 0.0
+    assert closures > 0 or model == K.FP
