@@ -306,6 +306,21 @@ def _direction(MT, WMT, H, n, m_c, V, N, dz, cones, n_cones):
         _apply_w(V, DL, cones[i], cones[i + 1], V, i, True, V, DL)
 
 
+@njit(cache=True, error_model="numpy", inline="always", fastmath=FMA)
+def _residuals(z, n, h, m_c, MT, c, V, N):
+    """V[S_] ← s = h + M z and N[RD] ← r_d = c − Mᵀλ, afresh."""
+    for i in range(m_c):
+        total = h[i]
+        for j in range(n):
+            total += MT[j, i] * z[j]
+        V[S_, i] = total
+    for j in range(n):
+        total = c[j]
+        for i in range(m_c):
+            total -= MT[j, i] * V[LAM, i]
+        N[RD, j] = total
+
+
 @njit(cache=True, error_model="numpy", fastmath=FMA)
 def identity_start(MT, c, n, m_c, cones, n_cones, V):
     """V[LAM] ← θ e (e: the cones' identities) with θ fitting Mᵀλ = c best in least squares
@@ -350,57 +365,60 @@ def conic_ipm(
     feasible z (overwritten).
 
     Mehrotra's predictor–corrector with Nesterov–Todd scaling (the cone-LP form of
-    CVXOPT's coneqp, eliminated to the n × n system MᵀW⁻²M): s is kept exactly h + Mz, so
-    the iterates stay primal feasible and cᵀz bounds the optimum from above; the dual
-    λ ∈ K starts as a multiple of the cones' identities. The primal and the dual take their
-    own step lengths α_p, α_d (IPM_STEP of the way to their cones' boundary, at most 1), so
-    the dual residual c − Mᵀλ shrinks by 1 − α_d per step; the centring weight is
-    σ = (sᵀλ after the affine step / sᵀλ)². Converged when that residual is below
-    IPM_DUAL_TOL (1 + ‖c‖∞ + ‖λ‖∞) and the duality gap sᵀλ + |r_dᵀz| ≤ gap_abs + gap_rel·|value|, value = ``offset`` + cᵀz,
-    and the optimum's value is proven on one side of ``decide`` (NaN: no side asked).
+    CVXOPT's coneqp, eliminated to the n × n system MᵀW⁻²M): s = h + Mz throughout, so
+    the iterates stay primal feasible and cᵀz bounds the optimum from above. The primal
+    and the dual take their own step lengths α_p, α_d (IPM_STEP of the way to their cones'
+    boundary, at most 1), so the dual residual r_d = c − Mᵀλ shrinks by 1 − α_d per step;
+    s and r_d are carried by those updates, and computed afresh before any stop. The
+    centring weight is σ = (sᵀλ after the affine step / sᵀλ)². Converged when the residual
+    is below IPM_DUAL_TOL (1 + ‖c‖∞ + ‖λ‖∞) and the duality gap sᵀλ + |r_dᵀz| ≤ gap_abs +
+    gap_rel·|value|, value = ``offset`` + cᵀz, and the optimum's value is proven on one
+    side of ``decide`` (NaN: no side asked).
     ``decide_only``: stop (OPTIMAL) at the first iterate with value < ``decide``, or
     (INFEASIBLE) once the optimum is proven ≥ ``decide``, whatever the accuracy.
     MT holds Mᵀ (rows: the n columns of M); the dual starts from V[LAM] (strictly inside K:
     :func:`identity_start`, or the caller's); V (12 rows), WMT, H and N (4 rows) are scratch.
     Returns (status, iterations, gap).
     """
-    for i in range(m_c):
-        total = h[i]
-        for j in range(n):
-            total += MT[j, i] * z[j]
-        V[S_, i] = total
+    _residuals(z, n, h, m_c, MT, c, V, N)
     c_max = 0.0
     for j in range(n):
         c_max = max(c_max, abs(c[j]))
     gap = math.inf
     for iteration in range(max_iter + 1):
-        value = offset
-        residual, slack = 0.0, 0.0
-        for j in range(n):
-            value += c[j] * z[j]
-            total = c[j]
+        fresh = iteration == 0
+        while True:
+            value = offset
+            residual, slack = 0.0, 0.0
+            for j in range(n):
+                value += c[j] * z[j]
+                residual = max(residual, abs(N[RD, j]))
+                slack += N[RD, j] * z[j]
+            complementarity, lam_max = 0.0, 0.0
             for i in range(m_c):
-                total -= MT[j, i] * V[LAM, i]
-            N[RD, j] = total
-            residual = max(residual, abs(total))
-            slack += total * z[j]
-        complementarity, lam_max = 0.0, 0.0
-        for i in range(m_c):
-            complementarity += V[S_, i] * V[LAM, i]
-            lam_max = max(lam_max, abs(V[LAM, i]))
-        gap = complementarity + abs(slack)
-        size = 1.0 + c_max + lam_max
-        dual = residual <= IPM_DUAL_TOL * size
-        if decide_only:
-            if value < decide:
-                return K.OPTIMAL, iteration, gap
-            if dual and value - gap >= decide:
-                return K.INFEASIBLE, iteration, gap
-        else:
-            accurate = gap <= gap_abs + gap_rel * abs(value)
-            decided = math.isnan(decide) or value < decide or value - gap >= decide
-            if dual and accurate and decided:
-                return K.OPTIMAL, iteration, gap
+                complementarity += V[S_, i] * V[LAM, i]
+                lam_max = max(lam_max, abs(V[LAM, i]))
+            gap = complementarity + abs(slack)
+            size = 1.0 + c_max + lam_max
+            dual = residual <= IPM_DUAL_TOL * size
+            status = -1
+            if decide_only:
+                if value < decide:  # z alone proves it
+                    return K.OPTIMAL, iteration, gap
+                if dual and value - gap >= decide:
+                    status = K.INFEASIBLE
+            else:
+                accurate = gap <= gap_abs + gap_rel * abs(value)
+                decided = math.isnan(decide) or value < decide or value - gap >= decide
+                if dual and accurate and decided:
+                    status = K.OPTIMAL
+            if status < 0 or fresh:
+                break
+            # A stop is decided on s and r_d computed afresh, not on their updates.
+            _residuals(z, n, h, m_c, MT, c, V, N)
+            fresh = True
+        if status >= 0:
+            return status, iteration, gap
         if iteration == max_iter:
             break
         mu = complementarity / n_cones
@@ -455,14 +473,13 @@ def conic_ipm(
         _direction(MT, WMT, H, n, m_c, V, N, DZ, cones, n_cones)
         primal, dual = _step(V, cones, n_cones)
         primal, dual = min(1.0, IPM_STEP * primal), min(1.0, IPM_STEP * dual)
+        # s + α_p Δs = h + M z and, as MᵀΔλ = r_d, c − Mᵀλ shrinks to (1 − α_d) r_d.
         for j in range(n):
             z[j] += primal * N[DZ, j]
+            N[RD, j] *= 1.0 - dual
         for i in range(m_c):
             V[LAM, i] += dual * V[DL, i]
-            total = h[i]
-            for j in range(n):
-                total += MT[j, i] * z[j]
-            V[S_, i] = total
+            V[S_, i] += primal * V[DS, i]
     return K.MAX_ITER, max_iter, gap
 
 
