@@ -643,46 +643,43 @@ def combine(u0, Z, dim, y, u):
         u[c] = total
 
 
-@njit(cache=True, error_model="numpy")
-def dual_rows(A, rows, models, mu, D, h, MT, c):
+@njit(cache=True, error_model="numpy", fastmath=FMA)
+def dual_rows(A, rows, models, mu, cones, D, h, MT, c):
     """The margin program's dual data (docs/grasp_forces.md, "Batch evaluation"). With e = 1
     at every a, n = 1/μ_a there (Σ f_n = nᵀu) and ν = nᵀe, the margin max t over u = x + t e,
     x in the cones, A_G u = 0 (A's first ``rows`` rows) and nᵀu = 1 is
     1/ν − min (n/ν)ᵀx over x in the cones with Ã x = b̃, Ã = A_G(I − e nᵀ/ν), b̃ = −A_G e/ν:
     the dual of min b̃ᵀz subject to s = n/ν + Ãᵀz in the cones, whose z = 0 is strictly
-    feasible. D (rows × 4k) ← Ã with unit rows, c ← b̃ scaled alike, and in the cone rows of
-    :func:`conic_rows` h ← n/ν and MT ← D. Returns 1/ν, or NaN when a row of Ã vanishes."""
+    feasible. D (rows × 4k) ← Ã with unit rows, c ← b̃ scaled alike, and in the cone rows
+    of :func:`conic_rows` (offsets ``cones``) h ← n/ν and MT ← D. Returns 1/ν, or NaN when
+    a row of Ã vanishes."""
     k = models.shape[0]
     nu = 0.0
     for i in range(k):
         nu += 1.0 / K.mu_a(models[i], mu[i])
+    h[: cones[k]] = 0.0
+    for i in range(k):
+        h[cones[i]] = 1.0 / (K.mu_a(models[i], mu[i]) * nu)
     for j in range(rows):
         g = 0.0
         for i in range(k):
             g += A[j, U * i]
         norm2 = 0.0
-        for i in range(k):
-            b = U * i
-            for a in range(U):
-                value = A[j, b + a]
-                if a == 0:
-                    value -= g / (K.mu_a(models[i], mu[i]) * nu)
-                D[j, b + a] = value
-                norm2 += value * value
+        for col in range(U * k):
+            value = A[j, col]
+            if col % U == 0:
+                value -= g * h[cones[col // U]]
+            D[j, col] = value
+            norm2 += value * value
         if not norm2 > 0.0:
             return math.nan
         f = 1.0 / math.sqrt(norm2)
         for col in range(U * k):
             D[j, col] *= f
         c[j] = -g / nu * f
-    row = 0
-    for i in range(k):
-        b = U * i
-        for a in range(K.X_DIMS[models[i]]):
-            h[row] = 1.0 / (K.mu_a(models[i], mu[i]) * nu) if a == 0 else 0.0
-            for j in range(rows):
-                MT[j, row] = D[j, b + a]
-            row += 1
+        for i in range(k):
+            for a in range(cones[i + 1] - cones[i]):
+                MT[j, cones[i] + a] = D[j, U * i + a]
     return 1.0 / nu
 
 
@@ -834,7 +831,7 @@ def _dual_margin(u, A, rows, models, mu, no_limits, verdict_only, ipm_ws):
     D = ipm_ws[12]
     k = models.shape[0]
     m_c, n_cones = cone_rows(models, mu, no_limits, math.inf, cones)
-    offset = dual_rows(A, rows, models, mu, D, h, MT, c)
+    offset = dual_rows(A, rows, models, mu, cones, D, h, MT, c)
     if not (offset > 0.0 and K.least_norm(D, rows, c, H, N[INV_D], u)):
         return K.ERROR, math.nan
     t0 = _below(u, models, mu, no_limits, math.inf)

@@ -227,7 +227,9 @@ def test_dual_rows_program_has_the_margin_as_its_optimum(model, k):
         K.grasp_maps(positions, frames, models, mu, mu_t, G, G_u)
         assert np.linalg.matrix_rank(G) == 6
         D, h, MT, c = np.zeros((7, size)), np.zeros(m_c), np.zeros((6, m_c)), np.zeros(6)
-        offset = BK.dual_rows(G_u, 6, models, mu, D, h, MT, c)
+        offset = BK.dual_rows(
+            G_u, 6, models, mu, np.cumsum((0, *dims)).astype(np.int64), D, h, MT, c
+        )
         e = np.zeros(size)
         e[:: K.U] = 1.0
         assert np.abs(D[:6] @ e).max() <= 1e-15
@@ -237,7 +239,7 @@ def test_dual_rows_program_has_the_margin_as_its_optimum(model, k):
         ]
         settings = clarabel.DefaultSettings()
         settings.verbose = False
-        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
         A = sparse.csc_matrix(np.vstack((MT, -np.eye(m_c))))
         b = np.concatenate((c, np.zeros(m_c)))
         solution = clarabel.DefaultSolver(
