@@ -46,6 +46,23 @@ def section5_gain(k_normal: float = 0.02) -> np.ndarray:
     return K
 
 
+def spin_twist(point, normal) -> np.ndarray:
+    """ξ = (p × n, n) in F_i: the unit twist of a rotation about the contact normal n (z_c,
+    the direction the finger pushes) through the contact point p, both in F_i.  ξᵀF is
+    the spin moment m_n = n·(τ − p × f) of a wrench F = (f, τ) in F_i (docs/motion.md,
+    "Soft fingers on fewer than 6 joints")."""
+    p, n = np.asarray(point, dtype=float), np.asarray(normal, dtype=float)
+    return np.concatenate([cross(p, n), n])
+
+
+def torsional_twist(xi, k_t: float, F_d, F_m) -> np.ndarray:
+    """k_t ξ ξᵀ (F_i^d − F_i^m): eq. (22)'s correction for the gain K_t = k_t ξ ξᵀ (symmetric,
+    rank one; ξ from :func:`spin_twist`) — a relative spin rate k_t (m_n^d − m_n^m) about
+    the contact normal, which turns the fingertip the way that raises m_n where it is low."""
+    xi = np.asarray(xi, dtype=float)
+    return (k_t * float(xi @ (np.asarray(F_d, dtype=float) - np.asarray(F_m, dtype=float)))) * xi
+
+
 def compliant_twist(V_d, K_c, F_d, F_m) -> np.ndarray:
     """V_pf_i = V_pf_i^d + K_ci (F_i^d − F_i^m) (eq. 22)."""
     return np.asarray(V_d, dtype=float) + K_c @ (
@@ -55,16 +72,29 @@ def compliant_twist(V_d, K_c, F_d, F_m) -> np.ndarray:
 
 class ComplianceMotionController:
     """Eq. (22) for every finger.  ``gains``: one 6×6 symmetric K_ci per finger, or one
-    for all.  A finger without a measured wrench gets V_pf_i^d unchanged."""
+    for all.  A finger without a measured wrench gets V_pf_i^d unchanged.
 
-    def __init__(self, gains: np.ndarray | Sequence[np.ndarray]):
+    ``torsional``: the torsional gain k_t ((rad/s)/(N·m)) of soft-finger contacts: a finger
+    whose spin axis ξ_i (:func:`spin_twist`) is in :attr:`spin_axes` at the tick also gets
+    :func:`torsional_twist`, i.e. eq. (22) with K_ci + k_t ξ_i ξ_iᵀ (docs/motion.md, "Soft
+    fingers on fewer than 6 joints").  None (default): no torsional term."""
+
+    def __init__(self, gains: np.ndarray | Sequence[np.ndarray], torsional: float | None = None):
         g = np.asarray(gains, dtype=float)
         g = g[None] if g.ndim == 2 else g
         if g.ndim != 3 or g.shape[1:] != (6, 6) or not np.all(np.isfinite(g)):
             raise ValueError("gains must be a 6x6 matrix or a list of 6x6 matrices")
         if not np.allclose(g, np.transpose(g, (0, 2, 1))):
             raise ValueError("gains must be symmetric (Section 4)")
+        if torsional is not None and not (np.isfinite(torsional) and torsional >= 0.0):
+            raise ValueError(
+                f"torsional must be a non-negative gain in (rad/s)/(N·m), got {torsional!r}"
+            )
         self.gains = g
+        self.torsional = torsional
+        #: Per finger its spin axis ξ_i (a 6-vector in F_i, :func:`spin_twist`) or None at the
+        #: current tick: set by the caller before :meth:`twists` (None: no torsional term).
+        self.spin_axes: Sequence[np.ndarray | None] | None = None
         self._diagonals: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
 
     def diagonals(self) -> np.ndarray | None:
@@ -98,4 +128,11 @@ class ComplianceMotionController:
                 out.append(V + diagonals[0 if one else i] * error)
             else:
                 out.append(compliant_twist(V, gains[0 if one else i], F_d, F_m))
+        axes = self.spin_axes
+        if self.torsional is not None and axes is not None:
+            if len(axes) != k:
+                raise ValueError(f"spin_axes has {len(axes)} entries for {k} fingers")
+            for i, (xi, F_d, F_m) in enumerate(zip(axes, desired_wrenches, measured_wrenches)):
+                if xi is not None and F_m is not None:
+                    out[i] = out[i] + torsional_twist(xi, self.torsional, F_d, F_m)
         return out

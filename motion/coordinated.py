@@ -67,11 +67,14 @@ def joint_space_law(
     target: np.ndarray,
     max_steer: float | None = None,
     room: tuple[np.ndarray, np.ndarray] | None = None,
+    spin: bool = False,
 ) -> tuple[np.ndarray, int, bool]:
     """Eqs. (4)–(7) over one finger's joint velocities θ̇, with Ṽ = L θ̇ (L = Ad_{g_{l_o f}} J)
     (docs/motion.md, "Fingers with fewer than 6 joints"), in priority order:
 
     1. Bᵀ(L θ̇ − a) = 0: rolling without slip (eq. 4), hard;
+    1½. with ``spin``, the relative spin about the contact normal as near zero as the
+       joints allow (:func:`spin_prioritised`): a task, not a hard row;
     2. min ‖N(L θ̇ − a) − target‖: the contact's motion M_o α̇_o (N from
        :func:`motion.contact_kinematics.rolling_rate_rows`) nearest ``target`` =
        M_o λ ∇f (eqs. 5–7) in the object's metric;
@@ -91,11 +94,11 @@ def joint_space_law(
     the law is the individual one — and whether θ̇ meets step 1: where no θ̇ can, e.g. at
     a singular configuration, it meets it in least squares)."""
     E, e = B.T @ L, B.T @ a
-    tasks = [(E, e), (N @ L, N @ a + target), (L[3:], a[3:])]
-    theta_dot, _, ranks = prioritised_lstsq(tasks, L.shape[1])
-    if max_steer is not None and ranks[1] > 0:
-        tasks[1] = (tasks[1][0], N @ a)
-        least = prioritised_lstsq(tasks, L.shape[1])[0]
+    later = [(N @ L, N @ a + target), (L[3:], a[3:])]
+    theta_dot, ranks = spin_prioritised(E, e, L, a, spin, later)
+    if max_steer is not None and ranks[0] > 0:
+        later[0] = (later[0][0], N @ a)
+        least = spin_prioritised(E, e, L, a, spin, later)[0]
         steer = theta_dot - least
         scale = steering_scale(steer, max_steer)
         if room is not None:
@@ -105,7 +108,48 @@ def joint_space_law(
     bound = FEASIBILITY_RTOL * (
         float(np.linalg.norm(e)) + float(np.linalg.norm(E)) * float(np.linalg.norm(theta_dot))
     )
-    return theta_dot, ranks[1], residual <= bound
+    return theta_dot, ranks[0], residual <= bound
+
+
+#: Damping μ of the spin task (dimensionless: rad/s of spin per rad/s of joint rate): where
+#: the joints can spin the fingertip by less than μ per unit joint speed the task fades out
+#: instead of asking joint rates up to 1/(2μ) times the spin it wants.
+SPIN_DAMPING = 0.05
+
+
+def spin_prioritised(
+    E: np.ndarray,
+    e: np.ndarray,
+    L: np.ndarray,
+    a: np.ndarray,
+    spin: bool,
+    later: Sequence[tuple[np.ndarray, np.ndarray]],
+    damping: float = SPIN_DAMPING,
+) -> tuple[np.ndarray, list[int]]:
+    """θ̇ of the prioritised tasks E θ̇ = e (the contact rows), then with ``spin`` the spin
+    task of a soft finger, then ``later``, then the least ‖θ̇‖
+    (:func:`motion.lstsq.prioritised_lstsq`); and the ranks of the ``later`` tasks.
+
+    The spin task (docs/motion.md, "Soft fingers on fewer than 6 joints"): no spin of the
+    finger about the contact normal relative to the object, ω_z(L θ̇ − a) = 0 (z of L_o,
+    the normal; the last row of a twist in L_o), as far as the freedom Z that the
+    contact rows leave allows, in damped least squares: θ̇ = θ̇_c + Z y with y = −Mᵀ r /
+    (‖M‖² + damping²), M = L_z Z, r = ω_z(L θ̇_c − a).  Undamped, its joint rates grow
+    without bound where the joints lose the spin (M → 0); as a fourth hard row it would
+    fix every joint rate of a 4-joint finger.  The later tasks act in the freedom left:
+    the directions of Z orthogonal to M."""
+    n = L.shape[1]
+    if not spin:
+        theta_dot, _, ranks = prioritised_lstsq([(E, e), *later], n)
+        return theta_dot, ranks[1:]
+    x, Z, _ = prioritised_lstsq([(E, e)], n)
+    M = L[5] @ Z
+    size = float(M @ M)
+    if size > 0.0:
+        x = x - Z @ (M * (float(L[5] @ x - a[5]) / (size + damping * damping)))
+        Z = Z @ np.linalg.svd(M[None, :], full_matrices=True)[2][1:].T
+    w, _, ranks = prioritised_lstsq([(A @ Z, b - A @ x) for A, b in later], Z.shape[1])
+    return x + Z @ w, ranks
 
 
 def steering_scale(steer: np.ndarray, max_steer: float) -> float:
@@ -133,8 +177,12 @@ def limit_scale(steer: np.ndarray, room_lower: np.ndarray, room_upper: np.ndarra
     return 1.0 if not moving.any() else float(np.min(allowed[moving] / speed[moving]))
 
 
-def individual_fingertip_twist(B, Ad_lo_f, a, resolution: str, jacobian=None) -> np.ndarray:
-    """V_pf solving eq. (4), Bᵀ Ad_{g_{l_o f}} V_pf = Bᵀ a, by minimum norm in the chosen space."""
+def individual_fingertip_twist(
+    B, Ad_lo_f, a, resolution: str, jacobian=None, spin: bool = False
+) -> np.ndarray:
+    """V_pf solving eq. (4), Bᵀ Ad_{g_{l_o f}} V_pf = Bᵀ a, by minimum norm in the chosen space;
+    over the joints with ``spin``, the spin task (:func:`spin_prioritised`) before the
+    minimum norm."""
     rhs = B.T @ a
     if resolution == "contact":
         return np.linalg.solve(Ad_lo_f, B @ rhs)
@@ -143,7 +191,10 @@ def individual_fingertip_twist(B, Ad_lo_f, a, resolution: str, jacobian=None) ->
     if jacobian is None:
         raise ValueError("jacobians are required for resolution='joint'")
     J = np.asarray(jacobian, dtype=float)
-    return J @ min_norm(B.T @ (Ad_lo_f @ J), rhs)
+    L = Ad_lo_f @ J
+    if spin:
+        return J @ spin_prioritised(B.T @ L, rhs, L, a, spin, [])[0]
+    return J @ min_norm(B.T @ L, rhs)
 
 
 #: The law each individual-law resolution solves (:func:`finger_motion`'s modes).
@@ -173,6 +224,7 @@ def finger_motion(
     max_steer: float | None = None,
     room: tuple[np.ndarray, np.ndarray] | None = None,
     contact_rows: bool = False,
+    spin: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, int, bool]:
     """One finger of the Coordinated Motion Generator (the module docstring's laws), at the
     local geometries of object and fingertip at the contact: V_pf (F_i), α̇_o, the contact
@@ -180,8 +232,10 @@ def finger_motion(
     contact constraints hold.  ``mode``: ``CLOSED_FORM`` (eqs. 5–7 on a finger that
     realises any twist, α̇_o = ``step_grad`` = λ_i ℓ² ∇_i f), ``JOINT_SPACE``
     (:func:`joint_space_law` over the body Jacobian J, target M_o ``step_grad``) or an
-    individual law's resolution (:data:`INDIVIDUAL_MODES`, eq. 4).  The reference of the
-    compiled :func:`motion.kernels.finger_motion`."""
+    individual law's resolution (:data:`INDIVIDUAL_MODES`, eq. 4).  ``spin``: a soft finger's
+    spin task (:func:`spin_prioritised`) in the joint-space law and the individual law's
+    joint resolution.  Without it, the reference of the compiled
+    :func:`motion.kernels.finger_motion`."""
     a = adjoint_inverse_apply_rp(geo_o.frame, geo_o.point, V_po)  # Ad_{g_{l_o o}} V_po
     R_f_lo, p_f = geo_f.frame @ R_psi3(psi), geo_f.point  # g_{f l_o}
     if mode == CLOSED_FORM:
@@ -199,10 +253,11 @@ def finger_motion(
             geo_o.metric @ step_grad,
             max_steer,
             room,
+            spin,
         )
         V_pf = J @ theta_dot
     else:
-        V_pf = individual_fingertip_twist(B, Ad_lo_f, a, _RESOLUTION[mode], J)
+        V_pf = individual_fingertip_twist(B, Ad_lo_f, a, _RESOLUTION[mode], J, spin)
     # The contact's resulting motion, from Montana's equations (eq. 10's α̇_o), under
     # V_{l_o l_f} = Ad_{g_{l_f l_o}}(Ṽ − a) in L_f (= contact_velocity(…, V_po, V_pf)).
     V_lolf = _lf_from_lo((Ad_lo_f @ V_pf - a).tolist(), psi)
@@ -243,7 +298,13 @@ class CoordinatedMotionGenerator:
         ``max_steer``, the steering also stops short of them (:func:`limit_scale`) at the
         joint positions last given in :attr:`joint_positions`.
     compiled : each finger by the compiled kernel (default) or by the reference formulas
-        of :func:`finger_motion` (the same results to rounding).
+        of :func:`finger_motion` (the same results to rounding).  Fingers with the spin
+        task always take the reference formulas.
+    spin_task : with ``model="pcwf"``, the spin of a soft-finger contact as a task: on a
+        finger with fewer than 6 joints (its Jacobian given) under the joint-space law or
+        the individual law's ``"joint"`` resolution, no relative spin about the contact
+        normal as far as the joints allow after the contact rows (:func:`spin_prioritised`;
+        docs/motion.md, "Soft fingers on fewer than 6 joints").
 
     Notes
     -----
@@ -265,6 +326,7 @@ class CoordinatedMotionGenerator:
         max_steer: float | None = None,
         joint_limits: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
         compiled: bool = True,
+        spin_task: bool = False,
     ):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
@@ -301,6 +363,13 @@ class CoordinatedMotionGenerator:
         #: The fingers' joint positions (rad) at the current tick, for ``joint_limits``:
         #: set by the caller before :meth:`fingertip_twists` (None: no limit damper).
         self.joint_positions: Sequence[np.ndarray] | None = None
+        if spin_task and model != "pcwf":
+            raise ValueError(
+                f"spin_task needs model='pcwf' (the spin as a task after the point-contact "
+                f"rows), got model={model!r}"
+            )
+        #: The spin task of soft-finger contacts on fingers with fewer than 6 joints.
+        self.spin_task = bool(spin_task)
         self.B = wrench_basis(model)
         if quality is None:
             quality = (
@@ -370,7 +439,10 @@ class CoordinatedMotionGenerator:
         else:  # the individual law moves no finger by f: evaluated where it is read
             evaluate = partial(quality_fn.packed_value, alphas, at)
             step_grads = np.zeros((k, 2))
-        if self.compiled:
+        spins = [
+            self.spin_task and f and mode in (JOINT_SPACE, JOINT) for f, mode in zip(few, modes)
+        ]
+        if self.compiled and not any(spins):
             twists, rates, rows, freedom, met = self._compiled_fingers(
                 V_po, geos_o, geos_f, psis, Js, modes, groups, few, step_grads, max_steer, rooms
             )
@@ -388,9 +460,10 @@ class CoordinatedMotionGenerator:
                     max_steer,
                     room,
                     f,
+                    spin,
                 )
-                for fin, eta, J, mode, step_grad, room, f in zip(
-                    self.fingertip_surfaces, contacts, Js, modes, step_grads, rooms, few
+                for fin, eta, J, mode, step_grad, room, f, spin in zip(
+                    self.fingertip_surfaces, contacts, Js, modes, step_grads, rooms, few, spins
                 )
             ]
             twists, rates, rows, freedom, met = (list(column) for column in zip(*fingers))
@@ -423,6 +496,8 @@ class CoordinatedMotionGenerator:
                 hint = (
                     " (use model='pcwf': a soft finger's no-spin row takes the last freedom)"
                     if self.model == "sf"
+                    else " (the spin task takes the last freedom)"
+                    if self.spin_task
                     else ""
                 )
                 self._warn_once(

@@ -1,10 +1,12 @@
 """A loaded hand's scenario: the CoSAM² pipeline wired to it (docs/hands.md).
 
 As the three-finger hand's (docs/simulation.md): point contacts with friction on round
-tips (soft fingers in the force distribution where MuJoCo's condim has torsional
-friction: the pinch), compliance on the whole fingertip force, the fingertip point velocity realised by
+tips, compliance on the whole fingertip force, the fingertip point velocity realised by
 the IK — here :class:`sim.hands.kinematics.MujocoFingerKinematics` — and the grasp
-quality σ_min of the grasp map.  The task: lift along +z, then turn about the palm
+quality σ_min of the grasp map.  Where MuJoCo's condim has torsional friction (the
+pinch) the contacts are soft fingers: in the force distribution, in the motion law's
+spin task, in a torsional compliance on the spin moment, and in an IK that realises
+the whole fingertip twist (docs/hands.md, "The pinch").  The task: lift along +z, then turn about the palm
 normal.
 """
 
@@ -15,13 +17,14 @@ import math
 import mujoco
 import numpy as np
 
-from motion.compliance import ComplianceMotionController
+from motion.compliance import ComplianceMotionController, spin_twist
 from motion.coordinated import CoordinatedMotionGenerator
 from motion.forces import GraspForceGenerator
 from motion.object_motion import WaypointMotion
 from motion.pipeline import CoSAM2Pipeline
 from motion.quality import GraspMapQuality, characteristic_length
 from motion.rigid import exp_so3
+from motion.types import FingerSensing
 from sim.config import ExperimentConfig
 from sim.hands.approach import LoadedHand, run_approach, to_preshape
 from sim.hands.defaults import (
@@ -29,6 +32,7 @@ from sim.hands.defaults import (
     LIFT_END,
     ROTATE_DEG,
     ROTATE_END,
+    TORSIONAL_GAIN,
     contact_model,
 )
 from sim.hands.kinematics import MujocoFingerKinematics
@@ -67,6 +71,8 @@ class FeedforwardPipeline(CoSAM2Pipeline):
     def step(self, sensed, dt):
         if isinstance(self.coordinator, CoordinatedMotionGenerator):
             self.coordinator.joint_positions = [f.theta for f in sensed.fingers]
+        if isinstance(self.compliance, ComplianceMotionController) and self.compliance.torsional:
+            self.compliance.spin_axes = [sensed_spin_axis(sensed.g_po, f) for f in sensed.fingers]
         command = super().step(sensed, dt)
         self.last_motion_rates = [f.motion_rate for f in command.fingers]
         return command
@@ -74,6 +80,17 @@ class FeedforwardPipeline(CoSAM2Pipeline):
     def feedforward(self, finger: int) -> np.ndarray | None:
         """The motion rate of ``finger`` from the last step (None before the first)."""
         return None if self.last_motion_rates is None else self.last_motion_rates[finger]
+
+
+def sensed_spin_axis(g_po: np.ndarray, finger: FingerSensing) -> np.ndarray | None:
+    """The spin axis ξ_i in F_i (:func:`motion.compliance.spin_twist`) of a finger's sensed
+    contact (point and inward normal in O), or None where it has no tactile reading."""
+    if finger.contact_point is None or finger.contact_normal is None:
+        return None
+    R_pf, p_pf = finger.g_pf[:3, :3], finger.g_pf[:3, 3]
+    R_po, p_po = g_po[:3, :3], g_po[:3, 3]
+    point = R_pf.T @ (R_po @ finger.contact_point + p_po - p_pf)
+    return spin_twist(point, R_pf.T @ (R_po @ finger.contact_normal))
 
 
 #: Trust region of the coordinated law's steering (rad/s per finger): at most 2 mrad per
@@ -95,7 +112,11 @@ def build_hand_scenario(
         np.diag([config.k_normal] * 3 + [0.0] * 3),
     )
     torsional = config.friction_margin * hand.settings.torsional_friction if model == "sf" else None
-    ik = MujocoFingerKinematics(hand, 1e-3, weights=POINT_VELOCITY_ROWS)
+    soft = model == "sf"
+    # A soft finger's IK realises the whole twist (W = I): the point-velocity rows of a
+    # round tip's centre cannot see its spin about the contact normal, which carries the
+    # spin task and the torsional compliance (docs/hands.md, "The pinch").
+    ik = MujocoFingerKinematics(hand, 1e-3, weights=None if soft else POINT_VELOCITY_ROWS)
     obj = object_surface(hand)
     tips = [fingertip_surface(f.tip_shape, f.tip_radius) for f in hand.fingers]
     poses = task_poses(hand, lift, rotate_deg)
@@ -105,7 +126,7 @@ def build_hand_scenario(
     # The motion law keeps point contacts even where the forces use soft fingers: a soft
     # finger's no-spin row fixes every joint rate of a 4-joint finger, and near a
     # singular configuration those rates blow up (the pinch lost a finger at 1.35 s);
-    # the spin stays resisted by the torsional friction in the force distribution.
+    # the spin is the next task instead (docs/hands.md, "The pinch").
     coordinator = CoordinatedMotionGenerator(
         obj,
         tips,
@@ -117,6 +138,7 @@ def build_hand_scenario(
         length=length,
         max_steer=MAX_STEER,
         joint_limits=ik.joint_limits,
+        spin_task=soft,
     )
     forces = GraspForceGenerator(
         obj,
@@ -127,7 +149,13 @@ def build_hand_scenario(
         method=config.method,
     )
     pipeline = FeedforwardPipeline(
-        obj, tips, motion, coordinator, forces, ComplianceMotionController(gains), ik
+        obj,
+        tips,
+        motion,
+        coordinator,
+        forces,
+        ComplianceMotionController(gains, TORSIONAL_GAIN if soft else None),
+        ik,
     )
     return Scenario(
         hand=hand, pipeline=pipeline, config=config, target_pose=poses[-1], contact_model=model
