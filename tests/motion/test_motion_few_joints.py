@@ -4,7 +4,9 @@ fewer than 6 joints"): kinematic 4-joint PoE fingers on a ball.
 References independent of the implementation: the relative contact velocity from the 4×4
 frames (``contact_velocity``), Montana's α̇_o (``montana``), the range of J by its
 pseudo-inverse, the least-rolling motion from the KKT system of the equality-constrained
-least squares, and the steerable subspace from scipy's null space.
+least squares, the steerable subspace from scipy's null space, and for a soft finger's
+spin task the damped spin's Newton step from central differences along that null space
+and the moment about the contact normal from the MLS adjoint.
 """
 
 import warnings
@@ -13,7 +15,12 @@ import numpy as np
 import pytest
 from scipy.linalg import null_space, orth
 
-from motion.compliance import ComplianceMotionController, section5_gain
+from motion.compliance import (
+    ComplianceMotionController,
+    section5_gain,
+    spin_twist,
+    torsional_twist,
+)
 from motion.contact_kinematics import (
     contact_from_tactile,
     contact_velocity,
@@ -26,8 +33,10 @@ from motion.contact_kinematics import (
 from motion.coordinated import (
     LIMIT_HORIZON,
     LIMIT_MARGIN,
+    SPIN_DAMPING,
     CoordinatedMotionGenerator,
     joint_space_law,
+    spin_prioritised,
 )
 from motion.forces import GraspForceGenerator
 from motion.kinematics import DLSInverseKinematics, SerialChain, revolute_twist
@@ -422,3 +431,153 @@ def test_lambda_is_a_rate_at_any_object_size(scale):
     assert np.linalg.norm(unit) > 1e-3
     np.testing.assert_allclose(rates(scale, scale), unit, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(rates(scale, 1.0), unit / scale**2, rtol=1e-9, atol=1e-12)
+
+
+def spin_reference(obj, fin, eta, V_po, J, damping):
+    """θ̇ of the individual law with a soft finger's spin task, built independently: the
+    minimum-norm joint rates of the pcwf contact rows (pinv), scipy's null space z of those
+    rows, and the scalar s minimising the quadratic (spin residual)² + damping² s², its
+    Newton step from central differences (exact on a quadratic)."""
+    L, a, B, _ = finger_problem(obj, fin, eta, V_po, J, "pcwf")
+    E, e = B.T @ L, B.T @ a
+    rates = np.linalg.pinv(E) @ e
+    (z,) = null_space(E).T  # 3 rows on 4 joints: one direction left
+    spin = L[5] @ rates - a[5]  # ω_z of the relative twist in L_o
+
+    def cost(s):
+        return (spin + s * (L[5] @ z)) ** 2 + (damping * s) ** 2
+
+    slope, curvature = (cost(1.0) - cost(-1.0)) / 2.0, cost(1.0) - 2.0 * cost(0.0) + cost(-1.0)
+    return rates - (slope / curvature) * z
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_spin_task_is_the_damped_least_squares_of_the_relative_spin(compiled):
+    """Individual law, joint resolution, spin task on 4-joint fingers with round tips: the
+    fingertip twists equal the independent construction of :func:`spin_reference`; the
+    contacts still roll without slip, and the relative spin is below the least-norm law's."""
+    rng = np.random.default_rng(21)
+    obj, tips, chains, contacts = four_joint_hand(2, "sphere", rng)
+    spin = CoordinatedMotionGenerator(
+        obj,
+        tips,
+        law="individual",
+        model="pcwf",
+        resolution="joint",
+        spin_task=True,
+        compiled=compiled,
+    )
+    plain = CoordinatedMotionGenerator(
+        obj, tips, law="individual", model="pcwf", resolution="joint"
+    )
+    for _ in range(4):
+        jac = [c.body_jacobian(rng.uniform(-0.4, 0.4, size=4)) for c in chains]
+        V_po = object_twist(rng)
+        out = spin.fingertip_twists(V_po, contacts, jac)
+        ref = plain.fingertip_twists(V_po, contacts, jac)
+        for fin, eta, J, V, V_plain in zip(
+            tips, contacts, jac, out.fingertip_twists, ref.fingertip_twists
+        ):
+            expected = J @ spin_reference(obj, fin, eta, V_po, J, SPIN_DAMPING)
+            np.testing.assert_allclose(V, expected, atol=1e-9 * np.linalg.norm(expected))
+            rel = contact_velocity(obj, fin, eta, V_po, V)
+            assert np.linalg.norm(rel[:3]) < 1e-9 * np.linalg.norm(V_po)
+            assert abs(rel[5]) < abs(contact_velocity(obj, fin, eta, V_po, V_plain)[5])
+        assert out.contact_rows is not None and out.contact_rows[0].shape == (3, 6)
+
+
+def test_undamped_spin_task_on_five_joints_is_the_minimum_norm_of_the_soft_finger_rows():
+    """With no damping and a joint to spare, the spin task meets the spin exactly: the joint
+    rates are the minimum-norm solution of the four sf rows (pinv), and the coordinated
+    law's steering then moves only in what the contact rows and the spin leave free."""
+    rng = np.random.default_rng(23)
+    obj, tips, chains, contacts = four_joint_hand(2, "sphere", rng, joints=5)
+    for fin, eta, chain in zip(tips, contacts, chains):
+        J = chain.body_jacobian(rng.uniform(-0.3, 0.3, size=5))
+        V_po = object_twist(rng)
+        L, a, B, N = finger_problem(obj, fin, eta, V_po, J, "pcwf")
+        E, e = B.T @ L, B.T @ a
+        S, s = wrench_basis("sf").T @ L, wrench_basis("sf").T @ a
+        theta_dot, _ = spin_prioritised(E, e, L, a, True, [], damping=0.0)
+        np.testing.assert_allclose(theta_dot, np.linalg.pinv(S) @ s, atol=1e-10)
+        # The coordinated law with the (damped) spin task: one rolling direction steered,
+        # and the steering changes neither the contact rows nor the spin.
+        target = rng.normal(size=2) * 0.01
+        steered, freedom, met = joint_space_law(L, a, B, N, target, spin=True)
+        least, _, _ = joint_space_law(L, a, B, N, np.zeros(2), spin=True)
+        assert freedom == 1 and met
+        step = steered - least
+        assert np.linalg.norm(step) > 1e-6
+        np.testing.assert_allclose(E @ step, 0.0, atol=1e-12)
+        np.testing.assert_allclose(L[5] @ step, 0.0, atol=1e-12)
+
+
+def test_spin_task_fades_where_the_joints_lose_the_spin():
+    """A free direction that barely spins the fingertip (spin ε per unit joint speed): the
+    damped task's extra joint speed stays below |residual|/(2 damping) (the largest σ/(σ² +
+    μ²)) at any ε, where the undamped task's grows as 1/ε."""
+    rng = np.random.default_rng(25)
+    E = rng.normal(size=(3, 4))
+    e = rng.normal(size=3)
+    (z,) = null_space(E).T
+    base = np.linalg.pinv(E) @ e
+    for eps in (1e-1, 1e-3, 1e-6):
+        L = rng.normal(size=(6, 4))
+        L[5] = rng.normal(size=3) @ E + eps * z  # the spin row: ε along the free direction
+        a = rng.normal(size=6)
+        residual = abs(L[5] @ base - a[5])
+        theta_dot, _ = spin_prioritised(E, e, L, a, True, [])
+        assert np.linalg.norm(theta_dot - base) <= residual / (2 * SPIN_DAMPING) * (1 + 1e-9)
+        undamped, _ = spin_prioritised(E, e, L, a, True, [], damping=0.0)
+        np.testing.assert_allclose(np.linalg.norm(undamped - base), residual / eps, rtol=1e-6)
+
+
+def test_spin_task_needs_point_contacts_in_the_law():
+    obj, tips, _, _ = four_joint_hand(2, "sphere", np.random.default_rng(0))
+    with pytest.raises(ValueError, match="spin_task needs model='pcwf'"):
+        CoordinatedMotionGenerator(obj, tips, model="sf", spin_task=True)
+
+
+def test_coordinated_law_with_the_spin_task_on_four_joints_says_it_cannot_steer():
+    rng = np.random.default_rng(27)
+    obj, tips, chains, contacts = four_joint_hand(2, "sphere", rng)
+    jac = [c.body_jacobian(np.zeros(4)) for c in chains]
+    coord = CoordinatedMotionGenerator(obj, tips, lam=0.5, model="pcwf", spin_task=True)
+    with pytest.warns(RuntimeWarning, match="the spin task takes the last freedom"):
+        out = coord.fingertip_twists(object_twist(rng), contacts, jac)
+    assert out.rolling_freedom == [0, 0]
+
+
+def test_torsional_compliance_is_eq_22_on_the_spin_moment():
+    """ξ = spin_twist(p, n) measures a wrench's moment about the contact normal line (the
+    wrench moved to the contact point by the MLS adjoint); the torsional correction turns
+    the fingertip about that line (the contact point does not move), towards +n where the
+    spin moment is below the desired one; the controller adds it as the gain k ξξᵀ."""
+    rng = np.random.default_rng(29)
+    k_t, K = 40.0, section5_gain(0.02)
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    p = rng.normal(size=3) * 0.01
+    xi = spin_twist(p, n)
+    V, F_d, F_m = rng.normal(size=(3, 6))
+    for F in (F_d, F_m):
+        at_contact = adjoint(pose(np.eye(3), p)).T @ F
+        assert xi @ F == pytest.approx(n @ at_contact[3:], rel=1e-12)
+    error = xi @ (F_d - F_m)
+    delta = torsional_twist(xi, k_t, F_d, F_m)
+    np.testing.assert_allclose(delta[3:], k_t * error * n, rtol=1e-12)
+    np.testing.assert_allclose(delta[:3] + np.cross(delta[3:], p), 0.0, atol=1e-15)
+    plain = ComplianceMotionController(K)
+    soft = ComplianceMotionController(K, torsional=k_t)
+    np.testing.assert_array_equal(
+        soft.twists([V, V], [F_d, F_d], [F_m, F_m])[0], plain.twists([V], [F_d], [F_m])[0]
+    )
+    soft.spin_axes = [xi, None]
+    out = soft.twists([V, V], [F_d, F_d], [F_m, F_m])
+    general = ComplianceMotionController([K + k_t * np.outer(xi, xi), K])
+    for got, want in zip(out, general.twists([V, V], [F_d, F_d], [F_m, F_m])):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match="spin_axes has 2 entries for 1 fingers"):
+        soft.twists([V], [F_d], [F_m])
+    with pytest.raises(ValueError, match="torsional"):
+        ComplianceMotionController(K, torsional=-1.0)

@@ -1,5 +1,5 @@
 """Short full-loop runs of the Allegro-like hand, loaded through its file path: the first
-1–1.5 s of the tripod and four-finger lifts (individual law, 500 Hz control, 1 ms
+1–1.5 s of the tripod, four-finger and pinch lifts (individual law, 500 Hz control, 1 ms
 physics, kp 10 and damping 1) against the pass bars (docs/hands.md)."""
 
 from __future__ import annotations
@@ -39,6 +39,18 @@ def test_lift_holds_the_ball(tmp_path, grasp, seconds):
     meets_the_bars(summary)
     assert len(summary["fingers"]) == {"tripod": 3, "four": 4}[grasp]
     assert (tmp_path / "hand" / "allegro_like.xml").exists()
+
+
+@pytest.mark.slow
+def test_pinch_keeps_the_ball_from_turning_about_the_line_through_its_contacts(tmp_path):
+    """The two-finger pinch (soft fingers) through the lift and 0.5 s of hold (2.5 s): the spin
+    task and the torsional compliance hold the ball's rotation about the line through the
+    contacts (the point-contact law let it grow to 7.5° by then) and the spin moments on
+    their targets (docs/hands.md, "The pinch")."""
+    summary = demo(tmp_path, "--grasp", "pinch", "--duration", "2.5")
+    meets_the_bars(summary)
+    assert summary["force_tracking_error_rel"] <= 0.10
+    assert summary["max_cone_ratio"] < 0.5
 
 
 @pytest.mark.slow
