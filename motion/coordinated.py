@@ -15,8 +15,10 @@ and Ṽ = Ad_{g_{l_o f}} V_pf (corrected eq. 3, docs/motion.md "Eqs. (1)–(3)")
 On a finger with fewer than 6 joints (its Jacobian given) both laws are solved over the
 joint velocities instead, as the constrained least squares of :func:`joint_space_law`:
 the contact constraints hard, the contact's motion as near λ_i ∇_i f as the joints allow
-(docs/motion.md, "Fingers with fewer than 6 joints").  On a finger that realises any
-twist that problem's solution is the paper's law, computed in closed form here.
+(docs/motion.md, "Fingers with fewer than 6 joints"); a soft finger's spin, where asked
+(``spin_task``), as a damped task after the contact rows (:func:`spin_prioritised`).  On
+a finger that realises any twist that problem's solution is the paper's law, computed in
+closed form here.
 
 Both keep rolling without slip: the relative contact velocity has zero translation
 (and zero spin for SF).  The fingertip twist is V_pf = Ad_{g_{f l_o}} Ṽ.
@@ -310,7 +312,8 @@ class CoordinatedMotionGenerator:
     -----
     On fingers with fewer than 6 joints (their Jacobians passed to
     :meth:`fingertip_twists`) the soft-finger model leaves a 4-joint finger no rolling
-    freedom: use ``model="pcwf"`` in the controller there (docs/motion.md).
+    freedom: use ``model="pcwf"`` in the controller there (docs/motion.md), with
+    ``spin_task`` where the contacts are soft fingers.
     """
 
     def __init__(
