@@ -36,12 +36,12 @@ COORDINATED_LAM = 1.0
 #: gains"); a loaded hand's tips are stiffer capsules on position servos, and these are the
 #: gains its pass bars were measured with (docs/hands.md).
 K_NORMAL, FEEDBACK_GAIN = 0.02, 2.0
-#: The torsional compliance gain k_t of soft-finger contacts ((rad/s)/(N·m)): per control
-#: tick the spin-moment error shrinks by the factor 1 − κ k_t Δt, κ the grasp's torsional
-#: stiffness as the loop sees it (≈ 1.07 N·m/rad on the Allegro-like pinch, measured from
-#: the error's growth at an unstable gain), stable for κ k_t Δt < 2; at 500 Hz this gain
-#: puts it at 0.53 (docs/hands.md, "The pinch").
-TORSIONAL_GAIN = 250.0
+#: The torsional compliance of soft-finger contacts (docs/hands.md, "The pinch"): per
+#: control tick the spin-moment error shrinks by the factor 1 − κ k_t Δt, κ the torsional
+#: stiffness the loop sees (N·m/rad; on the Allegro-like pinch, measured from the error's
+#: growth at an unstable gain), so the gain k_t = TORSIONAL_LOOP_GAIN / (κ Δt) keeps the
+#: loop a factor 4 inside its stability limit κ k_t Δt < 2 at any control rate.
+TORSIONAL_STIFFNESS, TORSIONAL_LOOP_GAIN = 1.07, 0.5
 #: The object: a 50 mm ball of 0.1 kg.
 OBJECT_RADIUS = 0.025
 OBJECT_MASS = 0.1

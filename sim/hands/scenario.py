@@ -32,7 +32,8 @@ from sim.hands.defaults import (
     LIFT_END,
     ROTATE_DEG,
     ROTATE_END,
-    TORSIONAL_GAIN,
+    TORSIONAL_LOOP_GAIN,
+    TORSIONAL_STIFFNESS,
     contact_model,
 )
 from sim.hands.kinematics import MujocoFingerKinematics
@@ -91,6 +92,13 @@ def sensed_spin_axis(g_po: np.ndarray, finger: FingerSensing) -> np.ndarray | No
     R_po, p_po = g_po[:3, :3], g_po[:3, 3]
     point = R_pf.T @ (R_po @ finger.contact_point + p_po - p_pf)
     return spin_twist(point, R_pf.T @ (R_po @ finger.contact_normal))
+
+
+def torsional_gain(control_rate_hz: float) -> float:
+    """k_t ((rad/s)/(N·m)) of the torsional compliance at this control rate: the loop gain
+    TORSIONAL_LOOP_GAIN per tick on the torsional stiffness TORSIONAL_STIFFNESS
+    (:mod:`sim.hands.defaults`)."""
+    return TORSIONAL_LOOP_GAIN * control_rate_hz / TORSIONAL_STIFFNESS
 
 
 #: Trust region of the coordinated law's steering (rad/s per finger): at most 2 mrad per
@@ -154,7 +162,7 @@ def build_hand_scenario(
         motion,
         coordinator,
         forces,
-        ComplianceMotionController(gains, TORSIONAL_GAIN if soft else None),
+        ComplianceMotionController(gains, torsional_gain(config.control_rate_hz) if soft else None),
         ik,
     )
     return Scenario(
