@@ -12,7 +12,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from motion.contact_kinematics import wrench_basis
-from motion.rigid import cross
+from motion.coordinated import SPIN_DAMPING
+from motion.lstsq import prioritised_lstsq
+from motion.rigid import cross, hat
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates
 
@@ -55,12 +57,31 @@ def spin_twist(point, normal) -> np.ndarray:
     return np.concatenate([cross(p, n), n])
 
 
-def torsional_twist(xi, k_t: float, F_d, F_m) -> np.ndarray:
-    """k_t ξ ξᵀ (F_i^d − F_i^m): eq. (22)'s correction for the gain K_t = k_t ξ ξᵀ (symmetric,
-    rank one; ξ from :func:`spin_twist`) — a relative spin rate k_t (m_n^d − m_n^m) about
-    the contact normal, which turns the fingertip the way that raises m_n where it is low."""
-    xi = np.asarray(xi, dtype=float)
-    return (k_t * float(xi @ (np.asarray(F_d, dtype=float) - np.asarray(F_m, dtype=float)))) * xi
+def spin_joint_twist(jacobian, point, normal, damping: float = SPIN_DAMPING) -> np.ndarray:
+    """ζ in F_i: the fingertip twist nearest ξ = :func:`spin_twist` (a unit rotation about
+    the contact normal n through the contact point p, both in F_i) that a finger's joints
+    (body Jacobian J, 6 × n) make while keeping the contact point still, in damped least
+    squares: ζ = J Z y, y = argmin ‖J Z y − ξ‖² + damping² ‖y‖², Z the joint directions
+    that leave the contact point's velocity v + ω × p at zero (docs/motion.md, "Soft
+    fingers on fewer than 6 joints").  ξ itself where the joints realise it, and it fades
+    out (at most 1/(2 damping) of joint speed) where the joints lose that rotation."""
+    J = np.asarray(jacobian, dtype=float)
+    p, n = np.asarray(point, dtype=float), np.asarray(normal, dtype=float)
+    rows = np.hstack([np.eye(3), -hat(p)])  # the contact point's velocity v − p × ω
+    JZ = J @ prioritised_lstsq([(rows @ J, np.zeros(3))], J.shape[1])[1]
+    gram = JZ.T @ JZ + damping * damping * np.eye(JZ.shape[1])
+    return JZ @ np.linalg.solve(gram, JZ.T @ spin_twist(p, n))
+
+
+def torsional_twist(xi, zeta, k_t: float, F_d, F_m) -> np.ndarray:
+    """k_t ζ ξᵀ (F_i^d − F_i^m): eq. (22)'s correction on the spin moment alone, with ξ from
+    :func:`spin_twist` (so that ξᵀF = m_n) and ζ from :func:`spin_joint_twist` — a relative
+    spin rate of up to k_t (m_n^d − m_n^m) about the contact normal, which raises m_n where
+    it is below the desired one, as far as the joints can turn the fingertip so."""
+    error = float(
+        np.asarray(xi, dtype=float) @ (np.asarray(F_d, dtype=float) - np.asarray(F_m, dtype=float))
+    )
+    return (k_t * error) * np.asarray(zeta, dtype=float)
 
 
 def compliant_twist(V_d, K_c, F_d, F_m) -> np.ndarray:
@@ -75,9 +96,10 @@ class ComplianceMotionController:
     for all.  A finger without a measured wrench gets V_pf_i^d unchanged.
 
     ``torsional``: the torsional gain k_t ((rad/s)/(N·m)) of soft-finger contacts: a finger
-    whose spin axis ξ_i (:func:`spin_twist`) is in :attr:`spin_axes` at the tick also gets
-    :func:`torsional_twist`, i.e. eq. (22) with K_ci + k_t ξ_i ξ_iᵀ (docs/motion.md, "Soft
-    fingers on fewer than 6 joints").  None (default): no torsional term."""
+    whose (ξ_i, ζ_i) (:func:`spin_twist`, :func:`spin_joint_twist`) are in
+    :attr:`spin_axes` at the tick also gets :func:`torsional_twist`, i.e. eq. (22) with
+    K_ci + k_t ζ_i ξ_iᵀ (docs/motion.md, "Soft fingers on fewer than 6 joints").  None
+    (default): no torsional term."""
 
     def __init__(self, gains: np.ndarray | Sequence[np.ndarray], torsional: float | None = None):
         g = np.asarray(gains, dtype=float)
@@ -92,9 +114,10 @@ class ComplianceMotionController:
             )
         self.gains = g
         self.torsional = torsional
-        #: Per finger its spin axis ξ_i (a 6-vector in F_i, :func:`spin_twist`) or None at the
-        #: current tick: set by the caller before :meth:`twists` (None: no torsional term).
-        self.spin_axes: Sequence[np.ndarray | None] | None = None
+        #: Per finger (ξ_i, ζ_i) (6-vectors in F_i: :func:`spin_twist`, :func:`spin_joint_twist`)
+        #: or None at the current tick: set by the caller before :meth:`twists` (None: no
+        #: torsional term).
+        self.spin_axes: Sequence[tuple[np.ndarray, np.ndarray] | None] | None = None
         self._diagonals: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
 
     def diagonals(self) -> np.ndarray | None:
@@ -132,7 +155,7 @@ class ComplianceMotionController:
         if self.torsional is not None and axes is not None:
             if len(axes) != k:
                 raise ValueError(f"spin_axes has {len(axes)} entries for {k} fingers")
-            for i, (xi, F_d, F_m) in enumerate(zip(axes, desired_wrenches, measured_wrenches)):
-                if xi is not None and F_m is not None:
-                    out[i] = out[i] + torsional_twist(xi, self.torsional, F_d, F_m)
+            for i, (axis, F_d, F_m) in enumerate(zip(axes, desired_wrenches, measured_wrenches)):
+                if axis is not None and F_m is not None:
+                    out[i] = out[i] + torsional_twist(*axis, self.torsional, F_d, F_m)
         return out

@@ -137,18 +137,18 @@ def spin_prioritised(
     the normal; the last row of a twist in L_o), as far as the freedom Z that the
     contact rows leave allows, in damped least squares: θ̇ = θ̇_c + Z y with y = −Mᵀ r /
     (‖M‖² + damping²), M = L_z Z, r = ω_z(L θ̇_c − a).  Undamped, its joint rates grow
-    without bound where the joints lose the spin (M → 0); as a fourth hard row it would
-    fix every joint rate of a 4-joint finger.  The later tasks act in the freedom left:
-    the directions of Z orthogonal to M."""
+    without bound where the joints lose the spin (M → 0); with the damping they stay
+    below |r|/(2 damping).  As a fourth hard row it would fix every joint rate of a
+    4-joint finger.  The later tasks act in the freedom left: the directions of Z
+    orthogonal to M."""
     n = L.shape[1]
     if not spin:
         theta_dot, _, ranks = prioritised_lstsq([(E, e), *later], n)
         return theta_dot, ranks[1:]
     x, Z, _ = prioritised_lstsq([(E, e)], n)
     M = L[5] @ Z
-    size = float(M @ M)
-    if size > 0.0:
-        x = x - Z @ (M * (float(L[5] @ x - a[5]) / (size + damping * damping)))
+    if float(M @ M) > 0.0:
+        x = x - Z @ (M * (float(L[5] @ x - a[5]) / (float(M @ M) + damping * damping)))
         Z = Z @ np.linalg.svd(M[None, :], full_matrices=True)[2][1:].T
     w, _, ranks = prioritised_lstsq([(A @ Z, b - A @ x) for A, b in later], Z.shape[1])
     return x + Z @ w, ranks

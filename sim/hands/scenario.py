@@ -17,7 +17,7 @@ import math
 import mujoco
 import numpy as np
 
-from motion.compliance import ComplianceMotionController, spin_twist
+from motion.compliance import ComplianceMotionController, spin_joint_twist, spin_twist
 from motion.coordinated import CoordinatedMotionGenerator
 from motion.forces import GraspForceGenerator
 from motion.object_motion import WaypointMotion
@@ -73,25 +73,35 @@ class FeedforwardPipeline(CoSAM2Pipeline):
         if isinstance(self.coordinator, CoordinatedMotionGenerator):
             self.coordinator.joint_positions = [f.theta for f in sensed.fingers]
         if isinstance(self.compliance, ComplianceMotionController) and self.compliance.torsional:
-            self.compliance.spin_axes = [sensed_spin_axis(sensed.g_po, f) for f in sensed.fingers]
+            self.compliance.spin_axes = [
+                self._spin_axes(i, sensed.g_po, f) for i, f in enumerate(sensed.fingers)
+            ]
         command = super().step(sensed, dt)
         self.last_motion_rates = [f.motion_rate for f in command.fingers]
         return command
 
+    def _spin_axes(
+        self, finger: int, g_po: np.ndarray, sensed: FingerSensing
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(ξ_i, ζ_i) of a finger's sensed contact (:func:`motion.compliance.spin_twist`,
+        :func:`motion.compliance.spin_joint_twist`; contact point and inward normal in O),
+        or None where it has no tactile reading."""
+        if sensed.contact_point is None or sensed.contact_normal is None:
+            return None
+        R_pf, p_pf = sensed.g_pf[:3, :3], sensed.g_pf[:3, 3]
+        R_po, p_po = g_po[:3, :3], g_po[:3, 3]
+        point = R_pf.T @ (R_po @ sensed.contact_point + p_po - p_pf)
+        normal = R_pf.T @ (R_po @ sensed.contact_normal)
+        J = (
+            sensed.jacobian
+            if sensed.jacobian is not None
+            else self.ik.jacobian(finger, sensed.theta)
+        )
+        return spin_twist(point, normal), spin_joint_twist(J, point, normal)
+
     def feedforward(self, finger: int) -> np.ndarray | None:
         """The motion rate of ``finger`` from the last step (None before the first)."""
         return None if self.last_motion_rates is None else self.last_motion_rates[finger]
-
-
-def sensed_spin_axis(g_po: np.ndarray, finger: FingerSensing) -> np.ndarray | None:
-    """The spin axis ξ_i in F_i (:func:`motion.compliance.spin_twist`) of a finger's sensed
-    contact (point and inward normal in O), or None where it has no tactile reading."""
-    if finger.contact_point is None or finger.contact_normal is None:
-        return None
-    R_pf, p_pf = finger.g_pf[:3, :3], finger.g_pf[:3, 3]
-    R_po, p_po = g_po[:3, :3], g_po[:3, 3]
-    point = R_pf.T @ (R_po @ finger.contact_point + p_po - p_pf)
-    return spin_twist(point, R_pf.T @ (R_po @ finger.contact_normal))
 
 
 def torsional_gain(control_rate_hz: float) -> float:

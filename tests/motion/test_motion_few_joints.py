@@ -18,6 +18,7 @@ from scipy.linalg import null_space, orth
 from motion.compliance import (
     ComplianceMotionController,
     section5_gain,
+    spin_joint_twist,
     spin_twist,
     torsional_twist,
 )
@@ -550,34 +551,63 @@ def test_coordinated_law_with_the_spin_task_on_four_joints_says_it_cannot_steer(
 
 def test_torsional_compliance_is_eq_22_on_the_spin_moment():
     """ξ = spin_twist(p, n) measures a wrench's moment about the contact normal line (the
-    wrench moved to the contact point by the MLS adjoint); the torsional correction turns
-    the fingertip about that line (the contact point does not move), towards +n where the
-    spin moment is below the desired one; the controller adds it as the gain k ξξᵀ."""
+    wrench moved to the contact point by the MLS adjoint); ζ = spin_joint_twist is the
+    damped least-squares fit of ξ by the joint motions that keep the contact point still
+    (scipy's null space and numpy's lstsq on the stacked damped system); the correction
+    k ζ ξᵀ(F^d − F^m) turns the fingertip about the contact normal, towards +n where the
+    spin moment is below the desired one; the controller adds it to eq. (22)."""
     rng = np.random.default_rng(29)
+    _, tips, chains, contacts = four_joint_hand(2, "sphere", rng)
     k_t, K = 40.0, section5_gain(0.02)
-    n = rng.normal(size=3)
-    n /= np.linalg.norm(n)
-    p = rng.normal(size=3) * 0.01
+    J = chains[0].body_jacobian(rng.uniform(-0.3, 0.3, size=4))
+    geo = tips[0].local(contacts[0].alpha_f)
+    p, n = geo.point, geo.frame[:, 2]  # the contact in F_0, n = z_c (z of L_f)
     xi = spin_twist(p, n)
     V, F_d, F_m = rng.normal(size=(3, 6))
     for F in (F_d, F_m):
         at_contact = adjoint(pose(np.eye(3), p)).T @ F
         assert xi @ F == pytest.approx(n @ at_contact[3:], rel=1e-12)
+    # ζ: the damped fit of ξ within the motions that keep the contact point still.
+    still = null_space(np.hstack([np.eye(3), -adjoint(pose(np.eye(3), p))[:3, 3:]]) @ J)
+    JZ = J @ still
+    stacked = np.vstack([JZ, SPIN_DAMPING * np.eye(still.shape[1])])
+    y = np.linalg.lstsq(stacked, np.concatenate([xi, np.zeros(still.shape[1])]), rcond=None)[0]
+    zeta = spin_joint_twist(J, p, n)
+    np.testing.assert_allclose(zeta, JZ @ y, atol=1e-12)
+    np.testing.assert_allclose(zeta[:3] + np.cross(zeta[3:], p), 0.0, atol=1e-12)
+    assert zeta[3:] @ n > 0.0  # the spin about +n, as far as these joints make it
     error = xi @ (F_d - F_m)
-    delta = torsional_twist(xi, k_t, F_d, F_m)
-    np.testing.assert_allclose(delta[3:], k_t * error * n, rtol=1e-12)
-    np.testing.assert_allclose(delta[:3] + np.cross(delta[3:], p), 0.0, atol=1e-15)
+    np.testing.assert_allclose(
+        torsional_twist(xi, zeta, k_t, F_d, F_m), k_t * error * zeta, rtol=1e-12
+    )
     plain = ComplianceMotionController(K)
     soft = ComplianceMotionController(K, torsional=k_t)
     np.testing.assert_array_equal(
         soft.twists([V, V], [F_d, F_d], [F_m, F_m])[0], plain.twists([V], [F_d], [F_m])[0]
     )
-    soft.spin_axes = [xi, None]
+    soft.spin_axes = [(xi, zeta), None]
     out = soft.twists([V, V], [F_d, F_d], [F_m, F_m])
-    general = ComplianceMotionController([K + k_t * np.outer(xi, xi), K])
-    for got, want in zip(out, general.twists([V, V], [F_d, F_d], [F_m, F_m])):
-        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+    general = ComplianceMotionController(K)
+    want = general.twists([V, V], [F_d, F_d], [F_m, F_m])
+    np.testing.assert_allclose(out[0], want[0] + k_t * error * zeta, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(out[1], want[1])
     with pytest.raises(ValueError, match="spin_axes has 2 entries for 1 fingers"):
         soft.twists([V], [F_d], [F_m])
     with pytest.raises(ValueError, match="torsional"):
         ComplianceMotionController(K, torsional=-1.0)
+
+
+def test_the_fit_of_the_spin_fades_where_the_joints_cannot_make_it():
+    """A finger whose contact-preserving motions make almost no rotation (scaled by ε): ζ
+    costs at most 1/(2 damping) of joint speed, and vanishes with ε."""
+    rng = np.random.default_rng(31)
+    p, n = np.array([0.0, 0.0, 0.012]), np.array([0.0, 0.0, 1.0])
+    J = rng.normal(size=(6, 4))
+    still = null_space(np.hstack([np.eye(3), -adjoint(pose(np.eye(3), p))[:3, 3:]]) @ J)
+    for eps in (1e-1, 1e-3, 1e-6):
+        # Keep J's contact rows, shrink what its free direction does to ε.
+        J_eps = J - (1 - eps) * (J @ still) @ still.T
+        zeta = spin_joint_twist(J_eps, p, n)
+        rates = np.linalg.lstsq(J_eps, zeta, rcond=None)[0]
+        assert np.linalg.norm(rates) <= 1 / (2 * SPIN_DAMPING) * (1 + 1e-9)
+        assert np.linalg.norm(zeta) <= 2 * eps * np.linalg.norm(J @ still) ** 2 / SPIN_DAMPING**2
