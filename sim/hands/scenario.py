@@ -6,8 +6,8 @@ the IK — here :class:`sim.hands.kinematics.MujocoFingerKinematics` — and the
 quality σ_min of the grasp map.  Where MuJoCo's condim has torsional friction (the
 pinch) the contacts are soft fingers: in the force distribution, in the motion law's
 spin task, in a torsional compliance on the spin moment, and in an IK that realises
-the whole fingertip twist (docs/hands.md, "The pinch").  The task: lift along +z, then turn about the palm
-normal.
+the whole fingertip twist (docs/hands.md, "The pinch").  The task: lift along +z, then
+turn about the palm normal.
 """
 
 from __future__ import annotations
@@ -129,8 +129,8 @@ def build_hand_scenario(
         contact_model(hand.settings.pad_condim),
         np.diag([config.k_normal] * 3 + [0.0] * 3),
     )
-    torsional = config.friction_margin * hand.settings.torsional_friction if model == "sf" else None
     soft = model == "sf"
+    torsional = config.friction_margin * hand.settings.torsional_friction if soft else None
     # A soft finger's IK realises the whole twist (W = I): the point-velocity rows of a
     # round tip's centre cannot see its spin about the contact normal, which carries the
     # spin task and the torsional compliance (docs/hands.md, "The pinch").
