@@ -12,7 +12,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from motion.contact_kinematics import wrench_basis
-from motion.rigid import cross
+from motion.coordinated import SPIN_DAMPING
+from motion.lstsq import prioritised_lstsq
+from motion.rigid import cross, hat
 from motion.surfaces import Surface
 from motion.types import ContactCoordinates
 
@@ -46,6 +48,42 @@ def section5_gain(k_normal: float = 0.02) -> np.ndarray:
     return K
 
 
+def spin_twist(point, normal) -> np.ndarray:
+    """ξ = (p × n, n) in F_i: the unit twist of a rotation about the contact normal n (z_c,
+    the direction the finger pushes) through the contact point p, both in F_i.  ξᵀF is
+    the spin moment m_n = n·(τ − p × f) of a wrench F = (f, τ) in F_i (docs/motion.md,
+    "Soft fingers on fewer than 6 joints")."""
+    p, n = np.asarray(point, dtype=float), np.asarray(normal, dtype=float)
+    return np.concatenate([cross(p, n), n])
+
+
+def spin_joint_twist(jacobian, point, normal, damping: float = SPIN_DAMPING) -> np.ndarray:
+    """ζ in F_i: the fingertip twist nearest ξ = :func:`spin_twist` (a unit rotation about
+    the contact normal n through the contact point p, both in F_i) that a finger's joints
+    (body Jacobian J, 6 × n) make while keeping the contact point still, in damped least
+    squares: ζ = J Z y, y = argmin ‖J Z y − ξ‖² + damping² ‖y‖², Z the joint directions
+    that leave the contact point's velocity v + ω × p at zero (docs/motion.md, "Soft
+    fingers on fewer than 6 joints").  ξ itself where the joints realise it, and it fades
+    out (at most 1/(2 damping) of joint speed) where the joints lose that rotation."""
+    J = np.asarray(jacobian, dtype=float)
+    p, n = np.asarray(point, dtype=float), np.asarray(normal, dtype=float)
+    rows = np.hstack([np.eye(3), -hat(p)])  # the contact point's velocity v − p × ω
+    JZ = J @ prioritised_lstsq([(rows @ J, np.zeros(3))], J.shape[1])[1]
+    gram = JZ.T @ JZ + damping * damping * np.eye(JZ.shape[1])
+    return JZ @ np.linalg.solve(gram, JZ.T @ spin_twist(p, n))
+
+
+def torsional_twist(xi, zeta, k_t: float, F_d, F_m) -> np.ndarray:
+    """k_t ζ ξᵀ (F_i^d − F_i^m): eq. (22)'s correction on the spin moment alone, with ξ from
+    :func:`spin_twist` (so that ξᵀF = m_n) and ζ from :func:`spin_joint_twist` — a relative
+    spin rate of up to k_t (m_n^d − m_n^m) about the contact normal, which raises m_n where
+    it is below the desired one, as far as the joints can turn the fingertip so."""
+    error = float(
+        np.asarray(xi, dtype=float) @ (np.asarray(F_d, dtype=float) - np.asarray(F_m, dtype=float))
+    )
+    return (k_t * error) * np.asarray(zeta, dtype=float)
+
+
 def compliant_twist(V_d, K_c, F_d, F_m) -> np.ndarray:
     """V_pf_i = V_pf_i^d + K_ci (F_i^d − F_i^m) (eq. 22)."""
     return np.asarray(V_d, dtype=float) + K_c @ (
@@ -55,16 +93,31 @@ def compliant_twist(V_d, K_c, F_d, F_m) -> np.ndarray:
 
 class ComplianceMotionController:
     """Eq. (22) for every finger.  ``gains``: one 6×6 symmetric K_ci per finger, or one
-    for all.  A finger without a measured wrench gets V_pf_i^d unchanged."""
+    for all.  A finger without a measured wrench gets V_pf_i^d unchanged.
 
-    def __init__(self, gains: np.ndarray | Sequence[np.ndarray]):
+    ``torsional``: the torsional gain k_t ((rad/s)/(N·m)) of soft-finger contacts: a finger
+    whose (ξ_i, ζ_i) (:func:`spin_twist`, :func:`spin_joint_twist`) are in
+    :attr:`spin_axes` at the tick also gets :func:`torsional_twist`, i.e. eq. (22) with
+    K_ci + k_t ζ_i ξ_iᵀ (docs/motion.md, "Soft fingers on fewer than 6 joints").  None
+    (default): no torsional term."""
+
+    def __init__(self, gains: np.ndarray | Sequence[np.ndarray], torsional: float | None = None):
         g = np.asarray(gains, dtype=float)
         g = g[None] if g.ndim == 2 else g
         if g.ndim != 3 or g.shape[1:] != (6, 6) or not np.all(np.isfinite(g)):
             raise ValueError("gains must be a 6x6 matrix or a list of 6x6 matrices")
         if not np.allclose(g, np.transpose(g, (0, 2, 1))):
             raise ValueError("gains must be symmetric (Section 4)")
+        if torsional is not None and not (np.isfinite(torsional) and torsional >= 0.0):
+            raise ValueError(
+                f"torsional must be a non-negative gain in (rad/s)/(N·m), got {torsional!r}"
+            )
         self.gains = g
+        self.torsional = torsional
+        #: Per finger (ξ_i, ζ_i) (6-vectors in F_i: :func:`spin_twist`, :func:`spin_joint_twist`)
+        #: or None at the current tick: set by the caller before :meth:`twists` (None: no
+        #: torsional term).
+        self.spin_axes: Sequence[tuple[np.ndarray, np.ndarray] | None] | None = None
         self._diagonals: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
 
     def diagonals(self) -> np.ndarray | None:
@@ -98,4 +151,11 @@ class ComplianceMotionController:
                 out.append(V + diagonals[0 if one else i] * error)
             else:
                 out.append(compliant_twist(V, gains[0 if one else i], F_d, F_m))
+        axes = self.spin_axes
+        if self.torsional is not None and axes is not None:
+            if len(axes) != k:
+                raise ValueError(f"spin_axes has {len(axes)} entries for {k} fingers")
+            for i, (axis, F_d, F_m) in enumerate(zip(axes, desired_wrenches, measured_wrenches)):
+                if axis is not None and F_m is not None:
+                    out[i] = out[i] + torsional_twist(*axis, self.torsional, F_d, F_m)
         return out
