@@ -5,7 +5,8 @@ its singular values by an LQ reduction to 6 × 6 and one-sided Jacobi (:func:`ja
 which give σ_min and the rank (:func:`_rows`); the internal-force
 margin (or, verdict only, the first proof of either side of the threshold) by a primal–dual
 interior-point method (:func:`conic_ipm`, Mehrotra predictor–corrector with
-Nesterov–Todd scaling) in null-space coordinates (:func:`null_space_qr`); for a wrench, a
+Nesterov–Todd scaling) on the smaller of its dual program (:func:`dual_rows`) and the
+program in null-space coordinates (:func:`null_space_qr`); for a wrench, a
 strictly feasible start — the least-norm forces squeezed along the max-margin internal
 force when the grasp is force closure, else phase one by the same method — then the BHM
 forces by Newton on Φ in null-space coordinates (:func:`phi_newton`) and min Σ f_n by the
