@@ -645,15 +645,14 @@ def combine(u0, Z, dim, y, u):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FMA)
-def dual_rows(A, rows, models, mu, cones, D, h, MT, c):
+def dual_rows(A, rows, models, mu, cones, h, MT, c):
     """The margin program's dual data (docs/grasp_forces.md, "Batch evaluation"). With e = 1
     at every a, n = 1/μ_a there (Σ f_n = nᵀu) and ν = nᵀe, the margin max t over u = x + t e,
     x in the cones, A_G u = 0 (A's first ``rows`` rows) and nᵀu = 1 is
     1/ν − min (n/ν)ᵀx over x in the cones with Ã x = b̃, Ã = A_G(I − e nᵀ/ν), b̃ = −A_G e/ν:
     the dual of min b̃ᵀz subject to s = n/ν + Ãᵀz in the cones, whose z = 0 is strictly
-    feasible. D (rows × 4k) ← Ã with unit rows, c ← b̃ scaled alike, and in the cone rows
-    of :func:`conic_rows` (offsets ``cones``) h ← n/ν and MT ← D. Returns 1/ν, or NaN when
-    a row of Ã vanishes."""
+    feasible. In the cone rows of :func:`conic_rows` (offsets ``cones``): MT ← Ã with unit
+    rows, c ← b̃ scaled alike, h ← n/ν. Returns 1/ν, or NaN when a row of Ã vanishes."""
     k = models.shape[0]
     nu = 0.0
     for i in range(k):
@@ -666,21 +665,20 @@ def dual_rows(A, rows, models, mu, cones, D, h, MT, c):
         for i in range(k):
             g += A[j, U * i]
         norm2 = 0.0
-        for col in range(U * k):
-            value = A[j, col]
-            if col % U == 0:
-                value -= g * h[cones[col // U]]
-            D[j, col] = value
-            norm2 += value * value
+        for i in range(k):
+            lo = cones[i]
+            for a in range(cones[i + 1] - lo):
+                value = A[j, U * i + a]
+                if a == 0:
+                    value -= g * h[lo]
+                MT[j, lo + a] = value
+                norm2 += value * value
         if not norm2 > 0.0:
             return math.nan
         f = 1.0 / math.sqrt(norm2)
-        for col in range(U * k):
-            D[j, col] *= f
+        for col in range(cones[k]):
+            MT[j, col] *= f
         c[j] = -g / nu * f
-        for i in range(k):
-            for a in range(cones[i + 1] - cones[i]):
-                MT[j, cones[i] + a] = D[j, U * i + a]
     return 1.0 / nu
 
 
@@ -717,8 +715,7 @@ def squeeze_internal(start, u_p, u_int, t_int, models, mu, f_max, no_limits):
 @njit(cache=True)
 def ipm_workspace(k):
     """Scratch of :func:`conic_ipm` for up to k soft-finger contacts with f_max: (h, Mᵀ, c,
-    cone offsets, z, V, W⁻¹Mᵀ, H, N), then that of :func:`null_space_qr`, then the
-    u-coordinate rows of :func:`dual_rows`."""
+    cone offsets, z, V, W⁻¹Mᵀ, H, N), then that of :func:`null_space_qr`."""
     rows, n = 5 * k + 1, U * k + 1
     return (
         np.zeros(rows),
@@ -733,7 +730,6 @@ def ipm_workspace(k):
         np.zeros(U * k, dtype=np.int64),
         np.zeros((U * k, 7)),
         np.zeros((U * k, U * k + 8)),
-        np.zeros((7, U * k)),
     )
 
 
@@ -759,10 +755,21 @@ def barrier_workspace(k):
 def _below(u, models, mu, f_max, cap):
     """A t strictly below every cone slack of u and below ``cap`` (the rule of kernels._start)."""
     slack = K.min_slack(u, 0.0, models, mu, f_max, cap)
-    largest = 0.0
-    for value in u:
-        largest = max(largest, abs(value))
+    return _below_slack(slack, _largest(u), cap)
+
+
+@njit(cache=True, inline="always")
+def _below_slack(slack, largest, cap):
+    """:func:`_below` from the smallest slack and the largest |entry| of the point."""
     return slack - 0.5 * abs(slack) - 1e-3 * (largest + (0.0 if cap == math.inf else cap) + 1e-300)
+
+
+@njit(cache=True, inline="always")
+def _largest(x):
+    largest = 0.0
+    for value in x:
+        largest = max(largest, abs(value))
+    return largest
 
 
 @njit(cache=True, inline="always")
@@ -829,16 +836,22 @@ def _dual_margin(u, A, rows, models, mu, no_limits, verdict_only, ipm_ws):
     u ← the internal force x + t e of the last dual iterate (t: Σ f_n = 1); INFEASIBLE
     (``verdict_only``) with an upper bound < CLOSURE_TOL; ERROR where it did not decide."""
     h, MT, c, cones, z, V, WMT, H, N = ipm_ws[:9]
-    D = ipm_ws[12]
     k = models.shape[0]
     m_c, n_cones = cone_rows(models, mu, no_limits, math.inf, cones)
-    offset = dual_rows(A, rows, models, mu, cones, D, h, MT, c)
-    if not (offset > 0.0 and K.least_norm(D, rows, c, H, N[INV_D], u)):
+    offset = dual_rows(A, rows, models, mu, cones, h, MT, c)
+    x = V[LAM, :m_c]
+    if not (offset > 0.0 and K.least_norm(MT, rows, c, H, N[INV_D], x)):
         return K.ERROR, math.nan
-    t0 = _below(u, models, mu, no_limits, math.inf)
-    for i in range(k):
-        u[U * i] -= t0
-    conic_rows(u, D, 0, False, math.inf, models, mu, no_limits, V[LAM], MT)  # λ ← u's cone rows
+    slack = math.inf
+    for i in range(n_cones):
+        lo, hi = cones[i], cones[i + 1]
+        norm2 = 0.0
+        for j in range(lo + 1, hi):
+            norm2 += x[j] * x[j]
+        slack = min(slack, x[lo] - math.sqrt(norm2))
+    t0 = _below_slack(slack, _largest(x), math.inf)
+    for i in range(n_cones):
+        x[cones[i]] -= t0
     z[:rows] = 0.0
     status, _, gap = conic_ipm(
         z,
@@ -954,7 +967,7 @@ def _min_normal(u, start, A, r, w_r, models, mu, f_max, ipm_ws, barrier_ws):
     """min Σ f_n with A u = w_r from the strictly feasible ``start``, u ← the forces: the
     interior-point method, the barrier method where it fails. Returns the status."""
     Z = barrier_ws[5]
-    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws[:12]
+    h, MT, c, cones, z, V, WMT, H, N, real, Mq, X = ipm_ws
     dim = null_space_qr(A, r, w_r, models, Z, u, real, Mq, X)
     if dim < 0:
         return K.INFEASIBLE
@@ -1189,7 +1202,7 @@ def evaluate_batch(
         else:
             found = K.ERROR
             # Force closure: the least-norm forces squeezed along the max-margin internal force.
-            dim = null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:12]) if t > 0.0 else -1
+            dim = null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:]) if t > 0.0 else -1
             if dim >= 0:
                 # The internal force exactly in null(G) (the dual margin's is to its residual).
                 _project(u_int, Z, dim, start)
@@ -1226,7 +1239,7 @@ def evaluate_batch(
         bhm_status[n] = found
         if found == K.OPTIMAL and do_bhm:
             # A basis of null(A) for Newton (phase one's barrier fallback leaves its own).
-            dim = null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:12])
+            dim = null_space_qr(A, r, w_r, models, Z, u_p, *ipm_ws[9:])
             status, iterations, phi = _bhm(u, start, Z, dim, models, mu[n], f_max[n], barrier_ws)
             bhm_status[n], bhm_iterations[n], bhm_phi[n] = status, iterations, phi
             K.x_from_u(u, models, mu[n], mu_t[n], bhm_x[n])

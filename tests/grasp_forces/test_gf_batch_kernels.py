@@ -226,14 +226,13 @@ def test_dual_rows_program_has_the_margin_as_its_optimum(model, k):
         G, G_u = np.zeros((6, m_c)), np.zeros((6, size))
         K.grasp_maps(positions, frames, models, mu, mu_t, G, G_u)
         assert np.linalg.matrix_rank(G) == 6
-        D, h, MT, c = np.zeros((7, size)), np.zeros(m_c), np.zeros((6, m_c)), np.zeros(6)
-        offset = BK.dual_rows(
-            G_u, 6, models, mu, np.cumsum((0, *dims)).astype(np.int64), D, h, MT, c
-        )
-        e = np.zeros(size)
-        e[:: K.U] = 1.0
-        assert np.abs(D[:6] @ e).max() <= 1e-15
-        assert np.allclose(np.linalg.norm(D[:6], axis=1), 1.0, atol=1e-15)
+        h, MT, c = np.zeros(m_c), np.zeros((6, m_c)), np.zeros(6)
+        offsets = np.cumsum((0, *dims)).astype(np.int64)
+        offset = BK.dual_rows(G_u, 6, models, mu, offsets, h, MT, c)
+        e = np.zeros(m_c)
+        e[offsets[:-1]] = 1.0
+        assert np.abs(MT @ e).max() <= 1e-15
+        assert np.allclose(np.linalg.norm(MT, axis=1), 1.0, atol=1e-15)
         cones = [
             clarabel.NonnegativeConeT(1) if n == 1 else clarabel.SecondOrderConeT(n) for n in dims
         ]
