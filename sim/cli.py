@@ -178,7 +178,10 @@ def add_parser(subparsers) -> None:
 
 
 def _config(args):
+    from functools import partial
+
     from sim.config import SCENARIOS, ExperimentConfig
+    from sim.options import config_changes, configured
 
     if args.scenario not in SCENARIOS:
         raise ValueError(f"--scenario must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
@@ -187,69 +190,8 @@ def _config(args):
             "--law coordinated needs 6-DOF fingers; the three-finger hand's 3-joint fingers "
             "run the individual law (docs/simulation.md)"
         )
-    changes = {name: getattr(args, name) for name in _PLAIN if getattr(args, name) is not None}
-    try:
-        if args.noise:
-            changes["noise"] = _noise(args.noise)
-        if args.push:
-            changes["pushes"] = [_numbers("--push", text) for text in args.push]
-        return ExperimentConfig.for_scenario(args.scenario, **changes)
-    except ValueError as exc:
-        # ExperimentConfig names the field first: say it as the option that sets it.
-        message = str(exc)
-        field = message.split()[0].rstrip(":")
-        if field.startswith("--"):
-            raise
-        raise ValueError(
-            f"{_OPTIONS.get(field, '--' + field.replace('_', '-'))}{message[len(field) :]}"
-        ) from None
-
-
-#: Options that set the ExperimentConfig field of their name as given.
-_PLAIN = (
-    "method",
-    "law",
-    "lam",
-    "duration",
-    "k_normal",
-    "feedback_gain",
-    "latency",
-    "mass_scale",
-    "physics_mu",
-    "fail_every",
-    "fail_kind",
-)
-#: The option of a field whose name is not the option's.
-_OPTIONS = {"pushes": "--push", "push": "--push"}
-
-
-def _numbers(option: str, text: str) -> list[float]:
-    try:
-        return [float(v) for v in text.split(",")]
-    except ValueError:
-        raise ValueError(f"{option} takes comma-separated numbers, got {text!r}") from None
-
-
-def _noise(text: str):
-    """``--noise CHANNEL=SIGMA,...`` as a SensorNoise."""
-    from dataclasses import fields
-
-    from sim.sensing import SensorNoise
-
-    names = [f.name for f in fields(SensorNoise)]
-    values: dict = {}
-    for item in text.split(","):
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or key not in names:
-            raise ValueError(
-                f"--noise takes CHANNEL=SIGMA pairs with CHANNEL one of {', '.join(names)}, got {item!r}"
-            )
-        try:
-            values[key] = int(value) if key == "seed" else float(value)
-        except ValueError:
-            raise ValueError(f"--noise {key} must be a number, got {value!r}") from None
-    return SensorNoise(**values)
+    factory = partial(ExperimentConfig.for_scenario, args.scenario)
+    return configured(factory, config_changes(args))
 
 
 def _prepare_out(out: Path) -> Path:

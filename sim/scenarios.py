@@ -133,6 +133,12 @@ def _hand(config: ExperimentConfig) -> tuple[HandModel, ContactSettings]:
     return hand, nominal
 
 
+def force_solve(config: ExperimentConfig):
+    """The Grasping Force Generator's solver: ``grasp_forces.solve``, made to fail every
+    ``config.fail_every``-th call where that is set (:class:`sim.disturbances.FailingSolver`)."""
+    return FailingSolver(solve, config.fail_every, config.fail_kind) if config.fail_every else solve
+
+
 def build(config: ExperimentConfig) -> Scenario:
     """Hand + pipeline for ``config`` (Figure 1's modules, motion's defaults)."""
     hand, nominal = _hand(config)
@@ -181,11 +187,14 @@ def build(config: ExperimentConfig) -> Scenario:
         model=model,
         resolution=resolution,
     )
-    solver = (
-        FailingSolver(solve, config.fail_every, config.fail_kind) if config.fail_every else solve
-    )
     forces = GraspForceGenerator(
-        obj, tips, mu=mu, model=model, torsional_mu=torsional, method=config.method, solver=solver
+        obj,
+        tips,
+        mu=mu,
+        model=model,
+        torsional_mu=torsional,
+        method=config.method,
+        solver=force_solve(config),
     )
     pipeline = CoSAM2Pipeline(
         obj, tips, motion, coordinator, forces, ComplianceMotionController(gains), ik

@@ -28,6 +28,9 @@ from sim.hands.defaults import (
     USER_HAND,
 )
 
+#: Fields of the built-in scenarios' physics mismatch that a loaded hand's MJCF fixes.
+LOADED_HAND_FIXED = ("mass_scale", "physics_mu")
+
 
 def add_hand_options(parser) -> None:
     """The loaded-hand options of ``cosam demo``."""
@@ -96,6 +99,7 @@ def build_from_args(args, folder: Path):
     from sim.hands.loader import load_hand
     from sim.hands.scenario import build_hand_scenario
     from sim.hands.spec import read_spec
+    from sim.options import config_changes, configured, option
 
     if args.scenario == HAND_SCENARIO:
         if args.hand or args.hand_spec:
@@ -118,19 +122,23 @@ def build_from_args(args, folder: Path):
         object_mass=args.object_mass,
         approach=approach,
     )
-    law = args.law or "individual"
+    given = config_changes(args)
+    fixed = [option(field) for field in LOADED_HAND_FIXED if field in given]
+    if fixed:
+        raise ValueError(
+            f"{', '.join(fixed)}: the loaded hand's MJCF sets the simulated object's mass and "
+            "friction; these options apply to the built-in scenarios"
+        )
+    law = given.get("law", "individual")
     changes = {
         "law": law,
-        "duration": args.duration or DURATION,
+        "duration": DURATION,
         "k_normal": K_NORMAL,
         "feedback_gain": FEEDBACK_GAIN,
-        "lam": args.lam
-        if args.lam is not None
-        else (COORDINATED_LAM if law == "coordinated" else 0.0),
+        "lam": COORDINATED_LAM if law == "coordinated" else 0.0,
+        **given,
     }
-    if args.method:
-        changes["method"] = args.method
-    config = ExperimentConfig.three_finger(**changes)
+    config = configured(ExperimentConfig.three_finger, changes)
     return build_hand_scenario(hand, config, lift=args.lift, rotate_deg=args.rotate)
 
 

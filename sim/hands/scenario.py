@@ -39,7 +39,7 @@ from sim.hands.defaults import (
 from sim.hands.kinematics import MujocoFingerKinematics
 from sim.loop import ClosedLoop, RunLog
 from sim.models import HandModel
-from sim.scenarios import POINT_VELOCITY_ROWS, Scenario, make_loop
+from sim.scenarios import POINT_VELOCITY_ROWS, Scenario, force_solve, make_loop
 from sim.sensing import fingertip_surface, object_surface
 
 
@@ -165,6 +165,7 @@ def build_hand_scenario(
         model=model,
         torsional_mu=torsional,
         method=config.method,
+        solver=force_solve(config),
     )
     pipeline = FeedforwardPipeline(
         obj,

@@ -8,19 +8,22 @@ import argparse
 
 import pytest
 
-from sim.hands.demo import add_hand_options, run_demo
+from sim.cli import add_parser
+from sim.disturbances import FailingSolver, Push
+from sim.hands.demo import build_from_args, run_demo
+from sim.scenarios import make_loop
+
+
+def demo_args(*options):
+    """``cosam demo --scenario allegro-like`` with ``options``, parsed by the CLI's own parser."""
+    parser = argparse.ArgumentParser()
+    add_parser(parser.add_subparsers())
+    return parser.parse_args(["demo", "--scenario", "allegro-like", *options])
 
 
 def demo(folder, *options):
     """``cosam demo --scenario allegro-like`` with ``options``, run into ``folder``: its summary."""
-    parser = argparse.ArgumentParser()
-    for name in ("--scenario", "--law", "--method"):
-        parser.add_argument(name)
-    parser.add_argument("--lam", type=float)
-    parser.add_argument("--duration", type=float)
-    parser.add_argument("--video", action="store_true")
-    add_hand_options(parser)
-    return run_demo(parser.parse_args(["--scenario", "allegro-like", *options]), folder)
+    return run_demo(demo_args(*options), folder)
 
 
 def meets_the_bars(summary):
@@ -74,3 +77,26 @@ def test_coordinated_law_holds_and_beats_the_individual_law_from_a_poor_grasp(tm
     coordinated, individual = summaries["coordinated"], summaries["individual"]
     assert coordinated["quality_initial"] == pytest.approx(individual["quality_initial"], rel=1e-9)
     assert coordinated["quality_final"] > individual["quality_final"] + 0.01
+
+
+def test_the_shared_options_reach_a_loaded_hand(tmp_path):
+    """Sensor noise and delay, pushes, gains and injected failures set on the command line
+    are the loaded hand's configuration and loop; the built-in scenarios' mass and friction
+    mismatch, which the hand's MJCF fixes, is refused by name."""
+    scenario = build_from_args(
+        demo_args(
+            "--latency", "2", "--noise", "force=0.2,seed=3", "--push", "1,0.1,0,0,2",
+            "--k-normal", "0.005", "--feedback-gain", "0.7", "--fail-every", "4",
+        ),
+        tmp_path,
+    )  # fmt: skip
+    config = scenario.config
+    assert (config.latency, config.noise.force, config.noise.seed) == (2, 0.2, 3)
+    assert config.pushes == (Push(1.0, 0.1, (0.0, 0.0, 2.0)),)
+    assert (config.k_normal, config.feedback_gain) == (0.005, 0.7)
+    assert isinstance(scenario.pipeline.force_generator.solver, FailingSolver)
+    loop = make_loop(scenario)
+    assert loop.config.latency == 2 and loop.sensors.noise.force == 0.2
+    for option in ("--mass-scale", "--physics-mu"):
+        with pytest.raises(ValueError, match=option):
+            build_from_args(demo_args(option, "1.5"), tmp_path)
