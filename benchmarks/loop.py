@@ -93,24 +93,14 @@ def _timed(func: Callable, seconds: list) -> Callable:
 def _scenario(name: str, method: str, duration: float, folder: Path):
     """A fresh scenario ``name`` with the force ``method``; the loaded hand is written into ``folder``."""
     if name == "allegro-like":
-        from sim.hands.defaults import LIFT, OBJECT_MASS, OBJECT_RADIUS, ROTATE_DEG
+        from sim.cli import add_parser
         from sim.hands.demo import build_from_args
 
-        args = argparse.Namespace(
-            scenario=name,
-            hand=None,
-            hand_spec=None,
-            grasp=HAND_GRASP,
-            object_radius=OBJECT_RADIUS,
-            object_mass=OBJECT_MASS,
-            standoff=None,
-            approach_s=None,
-            law=None,
-            lam=None,
-            duration=duration,
-            method=method,
-            lift=LIFT,
-            rotate=ROTATE_DEG,
+        parser = argparse.ArgumentParser()
+        add_parser(parser.add_subparsers())
+        args = parser.parse_args(
+            ["demo", "--scenario", name, "--grasp", HAND_GRASP, "--method", method]
+            + ["--duration", repr(duration)]
         )
         return build_from_args(args, folder)
     from sim.experiment import ExperimentConfig, build
