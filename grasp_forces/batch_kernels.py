@@ -37,6 +37,12 @@ BHM_FINAL_TOL = 1e-12
 #: Infeasibility is reported only when proven by this margin (times 1 + ‖w‖): nearer to the
 #: boundary the per-grasp API's own tolerances decide, and the row is solved by it.
 DECIDED = 1e-6
+#: The dual margin program is used where its unit rows are independent by this pivot (the
+#: Cholesky factor's diagonal of their Gram matrix: below it, e.g. with every normal
+#: parallel, the normal-force sum lies near the span of G's rows) and its margin lies
+#: outside this band about 0 (there the margin is most sensitive to rounding and decides
+#: the verdict); elsewhere the null-space program, whose iterates are exact internal forces.
+DUAL_PIVOT, DUAL_BAND = 1e-6, 1e-6
 #: Interior-point iterations, the fraction of the step to the cone boundary, and the dual
 #: residual (relative to 1 + ‖c‖∞ + ‖λ‖∞, the size of its terms) below which the duality
 #: gap sᵀλ + |r_dᵀz| bounds the error (to first order in the residual).
@@ -308,13 +314,18 @@ def _direction(MT, WMT, H, n, m_c, V, N, dz, cones, n_cones):
 
 
 @njit(cache=True, error_model="numpy", inline="always", fastmath=FMA)
-def _residuals(z, n, h, m_c, MT, c, V, N):
-    """V[S_] ← s = h + M z and N[RD] ← r_d = c − Mᵀλ, afresh."""
+def _slack(z, n, h, m_c, MT, V):
+    """V[S_] ← s = h + M z, afresh."""
     for i in range(m_c):
         total = h[i]
         for j in range(n):
             total += MT[j, i] * z[j]
         V[S_, i] = total
+
+
+@njit(cache=True, error_model="numpy", inline="always", fastmath=FMA)
+def _dual_residual(n, m_c, MT, c, V, N):
+    """N[RD] ← r_d = c − Mᵀλ."""
     for j in range(n):
         total = c[j]
         for i in range(m_c):
@@ -369,8 +380,9 @@ def conic_ipm(
     CVXOPT's coneqp, eliminated to the n × n system MᵀW⁻²M): s = h + Mz throughout, so
     the iterates stay primal feasible and cᵀz bounds the optimum from above. The primal
     and the dual take their own step lengths α_p, α_d (IPM_STEP of the way to their cones'
-    boundary, at most 1), so the dual residual r_d = c − Mᵀλ shrinks by 1 − α_d per step;
-    s and r_d are carried by those updates, and computed afresh before any stop. The
+    boundary, at most 1), so the dual residual r_d = c − Mᵀλ shrinks by 1 − α_d per step
+    (it is computed afresh each iteration); s is carried by the primal step and computed
+    afresh before any stop. The
     centring weight is σ = (sᵀλ after the affine step / sᵀλ)². Converged when the residual
     is below IPM_DUAL_TOL (1 + ‖c‖∞ + ‖λ‖∞) and the duality gap sᵀλ + |r_dᵀz| ≤ gap_abs +
     gap_rel·|value|, value = ``offset`` + cᵀz, and the optimum's value is proven on one
@@ -381,12 +393,14 @@ def conic_ipm(
     :func:`identity_start`, or the caller's); V (12 rows), WMT, H and N (4 rows) are scratch.
     Returns (status, iterations, gap).
     """
-    _residuals(z, n, h, m_c, MT, c, V, N)
+    _slack(z, n, h, m_c, MT, V)
     c_max = 0.0
     for j in range(n):
         c_max = max(c_max, abs(c[j]))
     gap = math.inf
     for iteration in range(max_iter + 1):
+        # r_d afresh every iteration: the Newton step corrects the actual residual.
+        _dual_residual(n, m_c, MT, c, V, N)
         fresh = iteration == 0
         while True:
             value = offset
@@ -415,8 +429,8 @@ def conic_ipm(
                     status = K.OPTIMAL
             if status < 0 or fresh:
                 break
-            # A stop is decided on s and r_d computed afresh, not on their updates.
-            _residuals(z, n, h, m_c, MT, c, V, N)
+            # A stop is decided on s computed afresh, not on its updates.
+            _slack(z, n, h, m_c, MT, V)
             fresh = True
         if status >= 0:
             return status, iteration, gap
@@ -474,10 +488,9 @@ def conic_ipm(
         _direction(MT, WMT, H, n, m_c, V, N, DZ, cones, n_cones)
         primal, dual = _step(V, cones, n_cones)
         primal, dual = min(1.0, IPM_STEP * primal), min(1.0, IPM_STEP * dual)
-        # s + α_p Δs = h + M z and, as MᵀΔλ = r_d, c − Mᵀλ shrinks to (1 − α_d) r_d.
+        # s + α_p Δs = h + M z (Δs = M Δz).
         for j in range(n):
             z[j] += primal * N[DZ, j]
-            N[RD, j] *= 1.0 - dual
         for i in range(m_c):
             V[LAM, i] += dual * V[DL, i]
             V[S_, i] += primal * V[DS, i]
@@ -652,7 +665,8 @@ def dual_rows(A, rows, models, mu, cones, h, MT, c):
     1/ν − min (n/ν)ᵀx over x in the cones with Ã x = b̃, Ã = A_G(I − e nᵀ/ν), b̃ = −A_G e/ν:
     the dual of min b̃ᵀz subject to s = n/ν + Ãᵀz in the cones, whose z = 0 is strictly
     feasible. In the cone rows of :func:`conic_rows` (offsets ``cones``): MT ← Ã with unit
-    rows, c ← b̃ scaled alike, h ← n/ν. Returns 1/ν, or NaN when a row of Ã vanishes."""
+    rows, c ← b̃ scaled alike, h ← n/ν. Returns 1/ν, or NaN when a row of Ã vanishes (to
+    DUAL_PIVOT of A_G's row: the normal-force sum lies in the span of G's rows)."""
     k = models.shape[0]
     nu = 0.0
     for i in range(k):
@@ -661,9 +675,11 @@ def dual_rows(A, rows, models, mu, cones, h, MT, c):
     for i in range(k):
         h[cones[i]] = 1.0 / (K.mu_a(models[i], mu[i]) * nu)
     for j in range(rows):
-        g = 0.0
+        g = raw2 = 0.0
         for i in range(k):
             g += A[j, U * i]
+            for a in range(cones[i + 1] - cones[i]):
+                raw2 += A[j, U * i + a] * A[j, U * i + a]
         norm2 = 0.0
         for i in range(k):
             lo = cones[i]
@@ -673,7 +689,7 @@ def dual_rows(A, rows, models, mu, cones, h, MT, c):
                     value -= g * h[lo]
                 MT[j, lo + a] = value
                 norm2 += value * value
-        if not norm2 > 0.0:
+        if not norm2 > DUAL_PIVOT * DUAL_PIVOT * raw2:
             return math.nan
         f = 1.0 / math.sqrt(norm2)
         for col in range(cones[k]):
@@ -712,6 +728,15 @@ def squeeze_internal(start, u_p, u_int, t_int, models, mu, f_max, no_limits):
 
 
 # --- the batch loop -------------------------------------------------------------------------
+@njit(cache=True)
+def unlimited(f_max):
+    """Whether no contact has a finite f_max."""
+    for value in f_max:
+        if value < math.inf:
+            return False
+    return True
+
+
 @njit(cache=True)
 def ipm_workspace(k):
     """Scratch of :func:`conic_ipm` for up to k soft-finger contacts with f_max: (h, Mᵀ, c,
@@ -834,7 +859,8 @@ def _dual_margin(u, A, rows, models, mu, no_limits, verdict_only, ipm_ws):
     method's value bounds the margin from above, value − gap from below. Returns (status,
     bound): OPTIMAL with the lower bound (``verdict_only``: once it exceeds CLOSURE_TOL) and
     u ← the internal force x + t e of the last dual iterate (t: Σ f_n = 1); INFEASIBLE
-    (``verdict_only``) with an upper bound < CLOSURE_TOL; ERROR where it did not decide."""
+    (``verdict_only``) with an upper bound < CLOSURE_TOL; ERROR where it did not decide, and
+    where the rows or the margin fail the tests of DUAL_PIVOT and DUAL_BAND."""
     h, MT, c, cones, z, V, WMT, H, N = ipm_ws[:9]
     k = models.shape[0]
     m_c, n_cones = cone_rows(models, mu, no_limits, math.inf, cones)
@@ -842,6 +868,9 @@ def _dual_margin(u, A, rows, models, mu, no_limits, verdict_only, ipm_ws):
     x = V[LAM, :m_c]
     if not (offset > 0.0 and K.least_norm(MT, rows, c, H, N[INV_D], x)):
         return K.ERROR, math.nan
+    for j in range(rows):
+        if not H[j, j] >= DUAL_PIVOT:
+            return K.ERROR, math.nan
     slack = math.inf
     for i in range(n_cones):
         lo, hi = cones[i], cones[i + 1]
@@ -876,6 +905,10 @@ def _dual_margin(u, A, rows, models, mu, no_limits, verdict_only, ipm_ws):
     value = offset
     for j in range(rows):
         value += c[j] * z[j]
+    # No margin exceeds 1/ν (t ≤ every a, Σ a/μ_a = 1); the proven interval [value − gap,
+    # value] must clear the band about 0, where the null-space program decides.
+    if not (value - gap <= offset and (value - gap > DUAL_BAND or value < -DUAL_BAND)):
+        return K.ERROR, math.nan
     if verdict_only and status == K.OPTIMAL:  # the value: a bound below the threshold
         return K.INFEASIBLE, value
     if status != (K.INFEASIBLE if verdict_only else K.OPTIMAL):
@@ -1189,6 +1222,7 @@ def evaluate_batch(
             u_int, u0, A, r + 1, rhs, models, mu[n], no_limits, verdict_only, ipm_ws, barrier_ws
         )
         margin[n] = t
+        closure = r == 6 and t > K.CLOSURE_TOL
         if not (do_bhm or do_min_normal):
             continue
         scale = 1.0 + math.sqrt(
@@ -1234,6 +1268,10 @@ def evaluate_batch(
                     )
                 if found != K.OPTIMAL and (found != K.INFEASIBLE or bound > -band):
                     found = K.ERROR
+            # Force closure balances every wrench within unlimited forces: a proof otherwise
+            # comes from rounding on a grasp at the threshold, and solve() decides.
+            if found == K.INFEASIBLE and closure and unlimited(f_max[n]):
+                found = K.ERROR
         bhm_x[n, :] = math.nan
         bhm_phi[n] = math.nan
         bhm_status[n] = found

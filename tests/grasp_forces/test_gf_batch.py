@@ -217,3 +217,51 @@ def test_bad_input_names_the_field():
         evaluate(positions, normals, wrench=[1.0, 2.0])
     with pytest.raises(ValueError, match="margin"):
         evaluate(positions, normals, wrench=WRENCH, margin=False)
+
+
+@pytest.mark.parametrize("model", ["pcwf", "sf"])
+def test_parallel_normals_have_no_internal_force(model):
+    """Every normal along +z: Σ f_n is the wrench's z force, so no internal force has Σ f_n = 1
+    (margin −inf, not force closure), whatever k — where the dual program's rows lose rank."""
+    rng = np.random.default_rng(11)
+    for k in (5, 6, 7, 8):
+        positions = rng.uniform(-0.05, 0.05, size=(40, k, 3))
+        normals = np.tile([0.0, 0.0, 1.0], (40, k, 1))
+        for margin in (True, False):
+            result = evaluate(
+                positions, normals, mu=0.5, model=model, torsional_mu=0.005, margin=margin
+            )
+            assert not result.closure.any(), (k, margin)
+            if margin:
+                assert np.all(result.margin == -np.inf), k
+        grasp = Grasp.from_arrays(positions[0], normals[0], mu=0.5, model=model,
+                                  torsional_mu=[0.005] * k if model == "sf" else None)  # fmt: skip
+        assert not grasp.force_closure() and grasp.internal_force_margin() == -np.inf
+
+
+def test_force_closure_at_the_threshold_is_never_reported_infeasible():
+    """A force-closure grasp (margin 3.4e-9, just above the 1e-9 threshold) balances every
+    wrench when the forces are unlimited: the batch defers to solve() rather than report a
+    proof of infeasibility that only rounding could give."""
+    positions = np.array([
+        [0.0026582742646600235, 0.013468778161526734, -0.03326291889031919],
+        [-0.012731300571221177, -0.04630678242599268, -0.013798192140928608],
+        [-0.0009845032202972005, 0.011158987113706205, -0.03701998910469201],
+        [-0.007635810378052421, 0.03814162478896625, -0.009457750988600843],
+        [0.023203261719309438, 0.012925831198825474, -0.03878667499727284],
+        [0.007259652485398987, 0.022681111752783423, -0.033163070879970266],
+    ])  # fmt: skip
+    normals = np.array([
+        [-0.1619708495102709, -0.34990740350759847, 0.9226755946048925],
+        [0.5304290210627035, 0.8422571749795783, 0.09616602731673062],
+        [0.3791028793385797, -0.5072105496043146, 0.7739628319546668],
+        [0.37468985824560364, -0.9259847028069718, 0.04647408197451269],
+        [-0.31379549552880814, -0.6692003217303064, 0.6735750265426149],
+        [0.05663544117884662, -0.6262002538454191, 0.7776025134259857],
+    ])  # fmt: skip
+    wrench = [1.1706575223328752, 1.3166053796212598, 0.1284155193544645,
+              -0.8758964649340331, 1.9879460475125286, -1.6304143894706744]  # fmt: skip
+    result = evaluate(positions[None], normals[None], mu=0.37968202757094677, wrench=wrench)
+    assert result.closure[0]
+    assert result.bhm_status is not None and result.min_normal_status is not None
+    assert result.bhm_status[0] != "infeasible" and result.min_normal_status[0] != "infeasible"
