@@ -43,6 +43,9 @@ DECIDED = 1e-6
 #: outside this band about 0 (there the margin is most sensitive to rounding and decides
 #: the verdict); elsewhere the null-space program, whose iterates are exact internal forces.
 DUAL_PIVOT, DUAL_BAND = 1e-6, 1e-6
+#: The dual program's start: its slack aims at this fraction of the central path's μ x⁻¹ (a
+#: step towards the path, measured 6.9 → 6.5 interior-point iterations at k = 4).
+DUAL_CENTRING = 0.6
 #: Interior-point iterations, the fraction of the step to the cone boundary, and the dual
 #: residual (relative to 1 + ‖c‖∞ + ‖λ‖∞, the size of its terms) below which the duality
 #: gap sᵀλ + |r_dᵀz| bounds the error (to first order in the residual).
@@ -852,10 +855,53 @@ def _feasible_start(start, A, r, w_r, models, mu, f_max, scale, ipm_ws, Z):
     return status, z[dim] + gap
 
 
+@njit(cache=True, error_model="numpy", inline="always", fastmath=FMA)
+def _centred_start(h, MT, rows, m_c, cones, n_cones, x, L, z, target, y):
+    """z ← the least-squares z with s = h + Mz nearest DUAL_CENTRING·μ x⁻¹ (x⁻¹ the cones'
+    inverse of the dual start x, μ = hᵀx per cone: where s·x would be on the central path),
+    when that s lies strictly inside the cones; else z = 0. L: the Cholesky factor of MᵀM
+    (from the least-norm x); target, y: scratch."""
+    mu = 0.0
+    for i in range(m_c):
+        mu += h[i] * x[i]
+    mu *= DUAL_CENTRING / n_cones
+    for i in range(n_cones):
+        lo, hi = cones[i], cones[i + 1]
+        det = x[lo] * x[lo]
+        for j in range(lo + 1, hi):
+            det -= x[j] * x[j]
+        f = mu / det
+        target[lo] = f * x[lo] - h[lo]
+        for j in range(lo + 1, hi):
+            target[j] = -f * x[j] - h[j]
+    for j in range(rows):
+        total = 0.0
+        for i in range(m_c):
+            total += MT[j, i] * target[i]
+        y[j] = total
+    K.cholesky_solve(L, rows, y)
+    inside = True
+    for i in range(n_cones):
+        lo, hi = cones[i], cones[i + 1]
+        a = h[lo]
+        for j in range(rows):
+            a += MT[j, lo] * y[j]
+        norm2 = 0.0
+        for l in range(lo + 1, hi):
+            b = h[l]
+            for j in range(rows):
+                b += MT[j, l] * y[j]
+            norm2 += b * b
+        inside = inside and a > math.sqrt(norm2)
+    for j in range(rows):
+        z[j] = y[j] if inside else 0.0
+
+
 @njit(cache=True, inline="always")
 def _dual_margin(u, A, rows, models, mu, no_limits, verdict_only, ipm_ws):
-    """The margin by the dual program of :func:`dual_rows`, from z = 0 and the dual at the
-    least-norm x with Ã x = b̃ shifted into the cones along e (Ã e = 0): the interior-point
+    """The margin by the dual program of :func:`dual_rows`, from the dual at the least-norm x
+    with Ã x = b̃ shifted into the cones along e (Ã e = 0) and z from :func:`_centred_start`
+    (z = 0, s = n/ν, where that is not inside the cones): the interior-point
     method's value bounds the margin from above, value − gap from below. Returns (status,
     bound): OPTIMAL with the lower bound (``verdict_only``: once it exceeds CLOSURE_TOL) and
     u ← the internal force x + t e of the last dual iterate (t: Σ f_n = 1); INFEASIBLE
@@ -881,7 +927,7 @@ def _dual_margin(u, A, rows, models, mu, no_limits, verdict_only, ipm_ws):
     t0 = _below_slack(slack, _largest(x), math.inf)
     for i in range(n_cones):
         x[cones[i]] -= t0
-    z[:rows] = 0.0
+    _centred_start(h, MT, rows, m_c, cones, n_cones, x, H, z, V[RHO], N[DZ])
     status, _, gap = conic_ipm(
         z,
         rows,
