@@ -870,7 +870,7 @@ def _centred_start(h, MT, rows, m_c, cones, n_cones, x, L, z, target, y):
         det = x[lo] * x[lo]
         for j in range(lo + 1, hi):
             det -= x[j] * x[j]
-        f = mu / det
+        f = mu / det if det > 0.0 else 0.0  # (x is strictly inside: det > 0 but for rounding)
         target[lo] = f * x[lo] - h[lo]
         for j in range(lo + 1, hi):
             target[j] = -f * x[j] - h[j]
@@ -924,7 +924,8 @@ def _dual_margin(u, A, rows, models, mu, no_limits, verdict_only, ipm_ws):
         for j in range(lo + 1, hi):
             norm2 += x[j] * x[j]
         slack = min(slack, x[lo] - math.sqrt(norm2))
-    t0 = _below_slack(slack, _largest(x), math.inf)
+    # 1/ν sets the shift's scale where the least-norm x vanishes (b̃ = 0, a symmetric grasp).
+    t0 = _below_slack(slack, _largest(x) + offset, math.inf)
     for i in range(n_cones):
         x[cones[i]] -= t0
     _centred_start(h, MT, rows, m_c, cones, n_cones, x, H, z, V[RHO], N[DZ])
