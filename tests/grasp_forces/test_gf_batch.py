@@ -265,3 +265,18 @@ def test_force_closure_at_the_threshold_is_never_reported_infeasible():
     assert result.closure[0]
     assert result.bhm_status is not None and result.min_normal_status is not None
     assert result.bhm_status[0] != "infeasible" and result.min_normal_status[0] != "infeasible"
+
+
+def test_symmetric_grasps_whose_least_norm_internal_force_vanishes():
+    """A regular tetrahedron and an octahedron of contacts: the normals and their moments sum
+    to zero, so the dual program's right-hand side vanishes (its least-norm start is x = 0);
+    the margins are still the per-grasp ones."""
+    tetrahedron = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]) / np.sqrt(3)
+    octahedron = np.vstack((np.eye(3), -np.eye(3)))
+    for directions in (tetrahedron, octahedron):
+        positions, normals = 0.05 * directions, -directions
+        result = evaluate(positions[None], normals[None], mu=0.5)
+        grasp = Grasp.from_arrays(positions, normals, mu=0.5)
+        assert result.closure[0] == grasp.force_closure()
+        reference = grasp.internal_force_margin()
+        assert result.margin[0] == pytest.approx(reference, rel=1e-6, abs=1e-9)
