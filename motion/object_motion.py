@@ -9,7 +9,6 @@ the one the fingers must apply: gravity compensation plus a task wrench.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from bisect import bisect_right
 from collections.abc import Sequence
@@ -21,7 +20,7 @@ from numba import njit
 from motion import se3
 from motion.rigid import check_pose, inverse, log_se3
 from motion.se3 import cross
-from motion.se3_kernels import object_target
+from motion.se3_kernels import exp_twist, object_target
 from motion.types import ObjectTarget
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -166,24 +165,9 @@ class ScrewMotion(ObjectMotionGenerator):
 
 @njit(cache=True)
 def geodesic_reference(g_k, xi, s, ds, g, V):
-    """The waypoint geodesic at s: g = g_k e^{s ξ̂} into ``g`` (4×4; e^{ξ̂} by MLS eq. 2.36,
-    the formulas of :func:`motion.se3.exp_se3`) and its body velocity V = ṡ ξ into ``V``."""
-    v0, v1, v2, w0, w1, w2 = s * xi[0], s * xi[1], s * xi[2], s * xi[3], s * xi[4], s * xi[5]
-    t2 = w0 * w0 + w1 * w1 + w2 * w2
-    theta = math.sqrt(t2)
-    if theta < 1e-8:
-        a, b, c = 1.0, 0.5, 1.0 / 6.0
-    else:
-        sn, h = math.sin(theta), math.sin(0.5 * theta)
-        a, b, c = sn / theta, 2.0 * h * h / t2, (theta - sn) / (theta * t2)
-    u0, u1, u2 = w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0  # ŵ v
-    q0, q1, q2 = w1 * u2 - w2 * u1, w2 * u0 - w0 * u2, w0 * u1 - w1 * u0  # ŵ² v
-    bw01, bw02, bw12 = b * w0 * w1, b * w0 * w2, b * w1 * w2
-    E = (
-        (1.0 + b * (w0 * w0 - t2), bw01 - a * w2, bw02 + a * w1, v0 + b * u0 + c * q0),
-        (bw01 + a * w2, 1.0 + b * (w1 * w1 - t2), bw12 - a * w0, v1 + b * u1 + c * q1),
-        (bw02 - a * w1, bw12 + a * w0, 1.0 + b * (w2 * w2 - t2), v2 + b * u2 + c * q2),
-    )
+    """The waypoint geodesic at s: g = g_k e^{s ξ̂} into ``g`` (4×4; e^{ξ̂} by
+    :func:`motion.se3_kernels.exp_twist`) and its body velocity V = ṡ ξ into ``V``."""
+    E = exp_twist(s * xi[0], s * xi[1], s * xi[2], s * xi[3], s * xi[4], s * xi[5])
     for r in range(4):
         for col in range(4):
             total = g_k[r, 3] if col == 3 else 0.0

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from grasp_forces.contact import hat
+from motion.se3_kernels import exp_twist
 
 __all__ = [
     "adjoint_apply",
@@ -102,27 +103,9 @@ def log_so3(R) -> tuple[float, float, float]:
 
 
 def exp_se3(xi) -> np.ndarray:
-    """e^{ξ̂} (MLS eq. 2.36) for a float 6-vector ξ = (v, ω), in floats: R = I + aŵ + bŵ²,
-    p = (I + bŵ + cŵ²) v with ŵ² = wwᵀ − θ²I (coefficients of :func:`rodrigues_coefficients`)."""
-    v0, v1, v2, w0, w1, w2 = xi.tolist()
-    t2 = w0 * w0 + w1 * w1 + w2 * w2
-    theta = math.sqrt(t2)
-    if theta < 1e-8:
-        a, b, c = 1.0, 0.5, 1.0 / 6.0
-    else:
-        s, h = math.sin(theta), math.sin(0.5 * theta)
-        a, b, c = s / theta, 2.0 * h * h / t2, (theta - s) / (theta * t2)
-    u0, u1, u2 = w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0  # ŵ v
-    q0, q1, q2 = w1 * u2 - w2 * u1, w2 * u0 - w0 * u2, w0 * u1 - w1 * u0  # ŵ² v
-    bw01, bw02, bw12 = b * w0 * w1, b * w0 * w2, b * w1 * w2
-    return np.array(
-        [
-            [1.0 + b * (w0 * w0 - t2), bw01 - a * w2, bw02 + a * w1, v0 + b * u0 + c * q0],
-            [bw01 + a * w2, 1.0 + b * (w1 * w1 - t2), bw12 - a * w0, v1 + b * u1 + c * q1],
-            [bw02 - a * w1, bw12 + a * w0, 1.0 + b * (w2 * w2 - t2), v2 + b * u2 + c * q2],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+    """e^{ξ̂} (MLS eq. 2.36) for a float 6-vector ξ = (v, ω): the compiled
+    :func:`motion.se3_kernels.exp_twist`, with the bottom row (0, 0, 0, 1)."""
+    return np.array([*exp_twist(*xi.tolist()), (0.0, 0.0, 0.0, 1.0)])
 
 
 def log_se3(g: np.ndarray) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Compiled (numba) SE(3) kernels of the Object Motion Generator's tick: the logarithm of
+"""Compiled (numba) SE(3) kernels of the Object Motion Generator's tick: the exponential
+(:func:`exp_twist`, which :func:`motion.se3.exp_se3` calls) and the logarithm of
 :mod:`motion.se3` and the target's feedback twist and wrench
 (:func:`motion.object_motion.tracking_twist`, :func:`motion.object_motion.gravity_wrench`).
 
@@ -12,6 +13,28 @@ import math
 
 import numpy as np
 from numba import njit
+
+
+@njit(cache=True)
+def exp_twist(v0, v1, v2, w0, w1, w2):
+    """The top three rows of e^{ξ̂} for ξ = (v, ω) (MLS eq. 2.36): R = I + aŵ + bŵ²,
+    p = (I + bŵ + cŵ²) v with ŵ² = wwᵀ − θ²I, a = sin θ/θ, b = (1 − cos θ)/θ² (as
+    2 sin²(θ/2)/θ², no cancellation), c = (θ − sin θ)/θ³; their series limits below θ = 1e-8."""
+    t2 = w0 * w0 + w1 * w1 + w2 * w2
+    theta = math.sqrt(t2)
+    if theta < 1e-8:
+        a, b, c = 1.0, 0.5, 1.0 / 6.0
+    else:
+        sn, h = math.sin(theta), math.sin(0.5 * theta)
+        a, b, c = sn / theta, 2.0 * h * h / t2, (theta - sn) / (theta * t2)
+    u0, u1, u2 = w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0  # ŵ v
+    q0, q1, q2 = w1 * u2 - w2 * u1, w2 * u0 - w0 * u2, w0 * u1 - w1 * u0  # ŵ² v
+    bw01, bw02, bw12 = b * w0 * w1, b * w0 * w2, b * w1 * w2
+    return (
+        (1.0 + b * (w0 * w0 - t2), bw01 - a * w2, bw02 + a * w1, v0 + b * u0 + c * q0),
+        (bw01 + a * w2, 1.0 + b * (w1 * w1 - t2), bw12 - a * w0, v1 + b * u1 + c * q1),
+        (bw02 - a * w1, bw12 + a * w0, 1.0 + b * (w2 * w2 - t2), v2 + b * u2 + c * q2),
+    )
 
 
 @njit(cache=True)

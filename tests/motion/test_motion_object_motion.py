@@ -6,7 +6,6 @@ from scipy.linalg import expm
 
 from motion.object_motion import ScrewMotion, StraightLineMotion, WaypointMotion, geodesic_reference
 from motion.rigid import exp_se3
-from motion.se3 import exp_se3 as float_exp_se3
 
 RNG = np.random.default_rng(2)
 
@@ -49,7 +48,7 @@ def _twist_hat(xi):
     return X
 
 
-def test_compiled_geodesic_is_the_float_formula_and_the_matrix_exponential():
+def test_compiled_geodesic_is_the_matrix_exponential():
     rng = np.random.default_rng(17)
     for scale in (1.0, 1e-9, 0.0):  # θ = 0 and below 1e-8: the series coefficients
         for _ in range(5):
@@ -57,7 +56,6 @@ def test_compiled_geodesic_is_the_float_formula_and_the_matrix_exponential():
             s, ds = rng.uniform(0.0, 1.0), rng.normal()
             g, V = np.empty((4, 4)), np.empty(6)
             geodesic_reference(g_k, xi, s, ds, g, V)
-            np.testing.assert_allclose(g, g_k @ float_exp_se3(s * xi), rtol=0, atol=1e-14)
             np.testing.assert_allclose(g, g_k @ expm(s * _twist_hat(xi)), rtol=0, atol=1e-12)
             np.testing.assert_array_equal(V, ds * xi)
 
